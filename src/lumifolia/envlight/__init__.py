@@ -1,0 +1,37 @@
+"""Local environments: what each plant instance receives from outside itself, clustered and interpolated.
+
+    prepare_scene_lighting(scene, order=5, threshold=0.015) -> LightingResult   (fills scene.env_sh)
+    local_environments(scene, order=5) -> {species: (N, n², 3)}                 (exact, cached)
+    terrain_transfer(scene, order=5) -> (V, n²)                                 (ground transfer, cached)
+    cluster_environments / interpolate_environments                              (Pauly et al. 2002)
+
+See docs/scenes.md for the maths and the measured numbers.
+"""
+
+from __future__ import annotations
+
+from lumifolia.envlight.cluster import Clustering, cluster_environments
+from lumifolia.envlight.interpolate import interpolate_environments, interpolation_weights
+from lumifolia.envlight.prepare import (
+    DEFAULT_THRESHOLD,
+    LightingResult,
+    compute_local_environments,
+    local_environments,
+    prepare_scene_lighting,
+    scene_proxies,
+    terrain_transfer,
+)
+
+__all__ = [
+    "DEFAULT_THRESHOLD",
+    "Clustering",
+    "LightingResult",
+    "cluster_environments",
+    "compute_local_environments",
+    "interpolate_environments",
+    "interpolation_weights",
+    "local_environments",
+    "prepare_scene_lighting",
+    "scene_proxies",
+    "terrain_transfer",
+]

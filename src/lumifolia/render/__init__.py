@@ -1,0 +1,41 @@
+"""Real-time renderer (OpenGL 3.3+ through moderngl, headless via EGL).
+
+    create_context()                          EGL standalone context (clear error if none)
+    render_scene(scene, camera, w, h, settings) -> (H, W, 3) float32 HDR radiance
+    RenderSettings                            mode full/baseline/depth and per-term switches
+    auto_camera(bounds | scene)               a camera that frames a plant
+    default_stage(sky=None, plant=None)       a procedural tree on a ground plane under the CC0 sky
+    tonemap(hdr, ...), save_image(path, hdr)  ACES fit + sRGB; PNG (tone-mapped) / EXR (linear)
+    FrameRenderer                             the frame orchestrator (keeps GPU resources)
+
+See docs/render.md for the passes, the shading maths and measured numbers.
+"""
+
+from lumifolia.render.camera import auto_camera
+from lumifolia.render.context import create_context, shared_context
+from lumifolia.render.frame import FrameRenderer, default_renderer, render_scene
+from lumifolia.render.image_io import save_image
+from lumifolia.render.settings import RenderSettings
+from lumifolia.render.tonemap import exposure_scale, tonemap
+
+
+def default_stage(sky=None, plant=None):  # noqa: ANN001, ANN201 - thin lazy wrapper
+    """See :func:`lumifolia.render.stage.default_stage` (lazy: imports plants, skies)."""
+    from lumifolia.render.stage import default_stage as _ds
+
+    return _ds(sky=sky, plant=plant)
+
+
+__all__ = [
+    "FrameRenderer",
+    "RenderSettings",
+    "auto_camera",
+    "create_context",
+    "default_renderer",
+    "default_stage",
+    "exposure_scale",
+    "render_scene",
+    "save_image",
+    "shared_context",
+    "tonemap",
+]

@@ -5,8 +5,9 @@ World frame: right-handed, y up, metres. Compass: -z is north, +x is east
 
 An H×W map (W = 2H) covers the sphere: the top row is the zenith (+y), the
 bottom row the nadir; column u = 0.5 (the image centre) looks north (-z),
-u = 0.75 looks east (+x). This equals Mitsuba 3's ``envmap`` convention with an
-identity ``to_world``, so the reference exporter can pass maps through as they are.
+u = 0.75 looks east (+x). Values sit at pixel centres. Mitsuba 3's ``envmap`` is *not*
+the same layout (measured by the reference area: a half turn about y, and its rows sit
+on pixel corners in v), so :mod:`lumifolia.reference.envmap` resamples our maps for it.
 
     u = 0.5 + atan2(x, -z) / (2π)        v = acos(y) / π
     x = sin θ sin φ,  y = cos θ,  z = -sin θ cos φ,  θ = π v,  φ = 2π (u - 0.5)
@@ -62,7 +63,7 @@ def pixel_solid_angles(width: int, height: int) -> np.ndarray:
 
 
 def azimuth_elevation(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Compass azimuth (radians, from north towards east, in [0, 2π)) and elevation above the horizon."""
+    """Compass azimuth (radians, north towards east, in [0, 2π)) and elevation above the horizon."""
     d = np.asarray(d, dtype=np.float64)
     d = d / np.linalg.norm(d, axis=-1, keepdims=True)
     az = np.mod(np.arctan2(d[..., 0], -d[..., 2]), 2.0 * np.pi)

@@ -14,13 +14,19 @@ class Sun:
 
     direction: unit vector towards the sun (world frame, y up).
     irradiance: RGB irradiance on a plane facing the sun (W/m²-ish, linear Rec.709).
-    angular_radius: radians. solid_angle: steradians of the disk that was cut out.
+    angular_radius: radians, of the uniform disk with this irradiance and the peak
+        radiance found (≈ 0.27° for real 1k skies, whose sun is blurred over ~2 pixels).
+    solid_angle: steradians of that disk, 2π(1 − cos angular_radius), so that
+        ``radiance`` is what a renderer draws the disk with.
+    cut_radius: radians of the region that was cut out of the map and filled
+        (≥ angular_radius: it also holds the blur and the brightest aureole); 0 if unknown.
     """
 
     direction: np.ndarray
     irradiance: np.ndarray
     angular_radius: float
     solid_angle: float
+    cut_radius: float = 0.0
 
     @property
     def radiance(self) -> np.ndarray:

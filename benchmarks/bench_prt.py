@@ -1,0 +1,185 @@
+"""PRT benchmark: the ~100k-vertex procedural broadleaf, order 5, 1024 directions, 2 bounces.
+
+Measures total seconds, whole-run rays/s against plain Embree on a sample of the same
+rays in the same run, peak memory; then the SH-order study (irradiance error vs
+storage on real skies) and the compression errors (float16, clustered PCA).
+
+    python benchmarks/bench_prt.py [main|orders|compression|all] [--out results.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SKIES = ROOT / ".." / "shared" / "data" / "skies"
+
+
+LEAF_DENSITY = 0.4  # ≈ 118k vertices: the issue's "~100k-vertex tree" (default density: 206k)
+
+
+def _load():
+    from lumifolia.plants import build_species
+
+    return build_species("broadleaf", leaf_density=LEAF_DENSITY)
+
+
+def _sky(name: str, order: int):
+    from lumifolia import sh
+    from lumifolia.sky import load_skylight
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sky = load_skylight(SKIES / name, sh_order=order)
+    sun = np.zeros_like(sky.sh)
+    if sky.sun is not None:
+        sun = sh.delta_coeffs(sky.sun.direction, sky.sun.irradiance, order)
+    return sky.sh, sun
+
+
+def bench_main(interpolation: str = "stochastic", keep: Path | None = None) -> dict:
+    from lumifolia.transfer import run_transfer, save_transfer
+
+    model = _load()
+    load0 = os.getloadavg()[0]
+    cpu0 = time.process_time()
+    run = run_transfer(model, order=5, samples=1024, bounces=2, use_cache=False, progress=True,
+                       measure_raw=True, interpolation=interpolation)
+    cpu = time.process_time() - cpu0
+    if keep is not None:
+        save_transfer(keep, run.transfer)
+    rate = run.rays / run.seconds
+    calls = (run.rays + run.alpha_recasts) / run.seconds
+    return {
+        "plant": f"broadleaf (leaf_density={LEAF_DENSITY})", "vertices": model.n_vertices, "triangles": model.n_triangles,
+        "order": 5, "samples": 1024, "bounces": 2, "interpolation": interpolation,
+        "seconds": run.seconds, "cpu_seconds": cpu, "rays": run.rays,
+        "alpha_recasts": run.alpha_recasts, "hits": run.hits,
+        "rays_per_second": rate, "embree_calls_per_second": calls,
+        "raw_embree_rays_per_second": run.raw_rays_per_second,
+        "ratio_primary": rate / run.raw_rays_per_second,
+        "ratio_with_recasts": calls / run.raw_rays_per_second,
+        "timings": run.timings, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "load_average_start": load0, "load_average_end": os.getloadavg()[0],
+    }
+
+
+def bench_orders(max_order: int = 8, blocks: int = 8, block: int = 256) -> dict:
+    """Truncation error of E = T·L at orders 3..7 against order 8 (and 6) on real residual skies.
+
+    The order-n transfer is exactly the first n² coefficients of the order-8 one (same rays),
+    so one order-8 pass over a sample of vertices gives every order.
+    """
+    from lumifolia import sh
+    from lumifolia.transfer import compute as C
+    from lumifolia.transfer.directions import fibonacci_sphere, random_rotations
+    from lumifolia.transfer.geometry import flatten
+    from lumifolia.transfer.raycast import caster_for_mesh
+
+    mesh = flatten(_load())
+    base = fibonacci_sphere(1024)
+    ctx = C._Context(
+        mesh=mesh, caster=caster_for_mesh(mesh), order=max_order, samples=1024, seed=0,
+        interpolation="stochastic", base=base.astype(np.float32),
+        ybase=sh.eval_basis(base, max_order).astype(np.float32),
+        rotations=random_rotations(mesh.n_vertices, 0), eps=C.OFFSET_FRACTION * mesh.scale,
+    )
+    starts = np.linspace(0, mesh.n_vertices - block, blocks).astype(int)
+    t = np.concatenate([C._trace_chunk(ctx, a, a + block)["shadowed"] for a in starts])
+    sides = np.concatenate([np.ones(len(starts) * block, bool)[:, None],
+                            np.repeat(mesh.two_sided[np.concatenate([np.arange(a, a + block)
+                                                                     for a in starts])][:, None], 1, 1)],
+                           axis=1)
+    lum = np.array([0.2126, 0.7152, 0.0722])
+    out: dict = {"vertices": int(len(starts) * block), "skies": {}}
+    for name in ("kloofendal_48d_partly_cloudy_puresky_1k.hdr", "rustig_koppie_puresky_1k.hdr",
+                 "quarry_01_1k.hdr"):
+        res, sun = _sky(name, max_order)
+        rows = {}
+        for label, light in (("residual sky", res), ("sky + sun", res + sun)):
+            lum_l = light @ lum  # (n²,)
+            e = {n: np.einsum("vsj,j->vs", t[:, :, : n * n], lum_l[: n * n])[sides] for n in range(3, 9)}
+            mean = np.mean(np.abs(e[max_order]))
+            rows[label] = {
+                str(n): {
+                    "rel_rms_vs_8": float(np.sqrt(np.mean((e[n] - e[8]) ** 2)) / mean),
+                    "rel_rms_vs_6": float(np.sqrt(np.mean((e[n] - e[6]) ** 2)) / mean),
+                } for n in range(3, 8)
+            }
+        out["skies"][name] = rows
+    out["floats_per_vertex"] = {str(n): 8 * n * n for n in range(3, 9)}
+    return out
+
+
+def bench_compression(path: Path) -> dict:
+    from lumifolia.transfer import load_transfer
+    from lumifolia.transfer.compress import cpca_fit, from_vectors, to_float16, transfer_vectors
+
+    t = load_transfer(path)
+    res, sun = _sky("kloofendal_48d_partly_cloudy_puresky_1k.hdr", t.order)
+    lum = np.array([0.2126, 0.7152, 0.0722])
+    two = np.zeros(t.shadowed.shape[:2], bool)
+    two[:, 0] = True
+    two[:, 1] = np.abs(t.shadowed[:, 1]).sum(axis=1) > 0
+
+    def irr(tr):
+        e = np.einsum("vsj,jc->vsc", tr.shadowed, res) + np.einsum("vsjc,jc->vsc", tr.interreflected,
+                                                                   res + sun)
+        return (e @ lum)[two]
+
+    ref = irr(t)
+    mean = np.mean(np.abs(ref))
+    x = transfer_vectors(t)
+    out = {"order": t.order, "floats_per_vertex": int(x.shape[1] * 2), "methods": {}}
+    f16 = irr(to_float16(t))
+    out["methods"]["float16"] = {"rel_rms": float(np.sqrt(np.mean((f16 - ref) ** 2)) / mean),
+                                 "bytes_ratio": 0.5}
+    keep = two.reshape(-1)
+    for k, m in ((64, 4), (64, 8), (256, 8), (256, 16)):
+        t0 = time.perf_counter()
+        c = cpca_fit(x[keep], clusters=k, components=m)
+        xr = x.copy()
+        xr[keep] = c.reconstruct()
+        e = irr(from_vectors(xr, t))
+        out["methods"][f"cpca K={k} M={m}"] = {
+            "rel_rms": float(np.sqrt(np.mean((e - ref) ** 2)) / mean),
+            "bytes_ratio": float(c.floats() / x[keep].size),
+            "fit_seconds": time.perf_counter() - t0,
+        }
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("part", nargs="?", default="all", choices=("main", "orders", "compression", "all"))
+    ap.add_argument("--interpolation", default="stochastic")
+    ap.add_argument("--keep", default=str(Path(os.environ.get("TMPDIR", "/tmp")) / "bench_prt.npz"))
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+    res = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "cpus": os.cpu_count()}
+    if args.part in ("main", "all"):
+        res["main"] = bench_main(args.interpolation, Path(args.keep))
+        print(json.dumps(res["main"], indent=1), file=sys.stderr)
+    if args.part in ("orders", "all"):
+        res["orders"] = bench_orders()
+        print(json.dumps(res["orders"], indent=1), file=sys.stderr)
+    if args.part in ("compression", "all"):
+        res["compression"] = bench_compression(Path(args.keep))
+        print(json.dumps(res["compression"], indent=1), file=sys.stderr)
+    text = json.dumps(res, indent=1)
+    if args.out:
+        Path(args.out).write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,80 @@
+"""Reference path tracer: seconds per sample per pixel (Mitsuba 3, llvm_ad_rgb).
+
+    python benchmarks/bench_reference.py [SCENE ...] [--width 320 --height 240 --spp 32]
+
+SCENE: a comparison scene name (backlit-shrub, front-tree, stand, tiny), a scene file, or
+"default" (the default scene; front-tree until it exists). Prints one JSON line per scene;
+the numbers go into docs/benchmarks.md ("Reference") by hand. Measured, not asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+
+import numpy as np
+
+
+def bench(name: str, width: int, height: int, spp: int, spp_per_pass: int) -> dict:
+    import mitsuba as mi
+
+    from lumifolia.reference.commands import load_compare_scene
+    from lumifolia.reference.mitsuba_export import export_scene
+    from lumifolia.reference.regions import region_mask
+    from lumifolia.reference.variant import ensure_variant
+
+    variant = ensure_variant()
+    t = time.perf_counter()
+    try:
+        scene = load_compare_scene(None if name == "default" else name)
+    except Exception:  # noqa: BLE001 - the default scene may not exist yet
+        scene = load_compare_scene("front-tree")
+    t_scene = time.perf_counter() - t
+    t = time.perf_counter()
+    mscene = mi.load_dict(export_scene(scene, None, width, height, spp_per_pass))
+    t_export = time.perf_counter() - t
+    t = time.perf_counter()
+    np.array(mi.render(mscene, spp=spp_per_pass, seed=0))
+    t_first = time.perf_counter() - t  # includes the JIT compile
+    passes = max(1, spp // spp_per_pass)
+    t = time.perf_counter()
+    for k in range(passes):
+        np.array(mi.render(mscene, spp=spp_per_pass, seed=k + 1))
+    t_steady = time.perf_counter() - t
+    t = time.perf_counter()
+    region_mask(mscene)
+    t_mask = time.perf_counter() - t
+    tris = sum(p.model.n_triangles * p.count for p in scene.species)
+    return {
+        "scene": scene.name,
+        "variant": variant,
+        "width": width,
+        "height": height,
+        "instances": scene.n_instances,
+        "triangles_instanced": int(tris),
+        "seconds_scene": round(t_scene, 2),
+        "seconds_export_load": round(t_export, 2),
+        "seconds_first_pass_with_jit": round(t_first, 2),
+        "seconds_per_spp": round(t_steady / (passes * spp_per_pass), 4),
+        "mrays_per_s_camera": round(width * height * passes * spp_per_pass / t_steady / 1e6, 3),
+        "seconds_region_mask": round(t_mask, 2),
+        "machine": platform.processor() or platform.machine(),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("scenes", nargs="*", default=["default"])
+    ap.add_argument("--width", type=int, default=320)
+    ap.add_argument("--height", type=int, default=240)
+    ap.add_argument("--spp", type=int, default=32)
+    ap.add_argument("--spp-per-pass", type=int, default=16)
+    a = ap.parse_args()
+    for name in a.scenes:
+        print(json.dumps(bench(name, a.width, a.height, a.spp, a.spp_per_pass)), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,201 @@
+"""Clustering local environments by iterated partitioning (Pauly, Gross & Kobbelt 2002).
+
+Start with one cluster holding every instance. Repeatedly take the cluster with the
+largest error and split it by the plane through its centroid perpendicular to its axis
+of largest spread (the principal axis of its members' positions), until every cluster's
+error is at most the threshold. Each cluster keeps one SH map (its members' mean) at its
+centroid.
+
+The error of a cluster is the mean over its members of the relative irradiance error
+(:mod:`lumifolia.envlight.metrics`) made by replacing a member's environment with the
+cluster mean (``criterion="mean"``), or the largest such error (``"max"``). Splitting
+always the worst cluster first makes the partitions for decreasing thresholds a nested
+sequence: a lower threshold only refines.
+
+Splits are planes in *position* space, so the partition is a BSP tree: the renderer (or
+anyone) finds a plant's cluster from its position alone by walking the tree — no
+per-instance index has to be stored. Where the environment changes quickly (forest
+edges, slopes), the error is large and the tree refines there by itself.
+"""
+
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass
+
+import numpy as np
+
+from lumifolia.envlight.metrics import FLOOR, irradiance_features
+
+
+@dataclass
+class Clustering:
+    """Result of the partitioning.
+
+    centroids (C, 3) world positions; maps (C, n², 3) mean SH; radius (C,) RMS member distance
+    to the centroid; errors (C,); labels (N,) cluster of each instance; the BSP tree as
+    node_axis (M, 3), node_offset (M,), node_children (M, 2) (−1 for leaves), node_leaf (M,)
+    (cluster id of a leaf node, −1 for inner nodes).
+    """
+
+    centroids: np.ndarray
+    maps: np.ndarray
+    radius: np.ndarray
+    errors: np.ndarray
+    labels: np.ndarray
+    node_axis: np.ndarray
+    node_offset: np.ndarray
+    node_children: np.ndarray
+    node_leaf: np.ndarray
+    threshold: float
+    criterion: str
+    positional: bool = True  # splits in position only: locate() finds a plant's cluster by position
+
+    @property
+    def n_clusters(self) -> int:
+        return int(len(self.centroids))
+
+    def storage_bytes(self) -> int:
+        """Bytes to keep: maps (float32), centroids + radii, and either the BSP tree (positional)
+        or one cluster index per instance (uint16 up to 65,536 clusters, else uint32)."""
+        c, m = self.n_clusters, len(self.node_offset)
+        maps = self.maps[0].size * 4 * c if c else 0
+        if self.positional:
+            index = m * (3 * 4 + 4 + 2 * 4 + 4)
+        else:
+            index = len(self.labels) * (2 if c <= 65536 else 4)
+        return int(maps + c * 4 * 4 + index)
+
+    def locate(self, positions: np.ndarray) -> np.ndarray:
+        """Cluster of each position by walking the BSP tree (vectorised), (P,)."""
+        if not self.positional:
+            raise ValueError("this clustering split in feature space too: use its labels, not positions")
+        p = np.asarray(positions, np.float64)
+        node = np.zeros(len(p), np.int64)
+        for _ in range(len(self.node_offset)):
+            inner = self.node_leaf[node] < 0
+            if not inner.any():
+                break
+            ni = node[inner]
+            side = (p[inner] * self.node_axis[ni]).sum(1) > self.node_offset[ni]
+            node[inner] = self.node_children[ni, side.astype(int)]
+        return self.node_leaf[node]
+
+
+def _member_errors(feat: np.ndarray, mean: np.ndarray) -> np.ndarray:
+    denom = np.maximum(feat, FLOOR * np.maximum(feat.max(axis=1, keepdims=True), 1e-12))
+    return (np.abs(feat - mean[None]) / denom).mean(axis=1)
+
+
+def _cluster_error(feat: np.ndarray, criterion: str) -> tuple[float, np.ndarray]:
+    mean = feat.mean(axis=0)
+    if len(feat) <= 1:
+        return 0.0, mean
+    e = _member_errors(feat, mean)
+    return float(e.max() if criterion == "max" else e.mean()), mean
+
+
+def _split_axis(pos: np.ndarray) -> np.ndarray:
+    c = pos - pos.mean(axis=0)
+    cov = c.T @ c
+    w, v = np.linalg.eigh(cov)
+    return v[:, -1]
+
+
+def cluster_environments(
+    positions: np.ndarray,
+    envs: np.ndarray,
+    threshold: float = 0.02,
+    criterion: str = "mean",
+    max_clusters: int | None = None,
+    feature_weight: float = 0.0,
+    length_scale: float = 50.0,
+) -> Clustering:
+    """Iterated partitioning of instances at ``positions`` (N, 3) with environments (N, n², 3)."""
+    if criterion not in ("mean", "max"):
+        raise ValueError(f"unknown cluster error criterion {criterion!r} (mean, max)")
+    pos = np.asarray(positions, np.float64)
+    n = len(pos)
+    feat = irradiance_features(envs)
+    # split space: position / length_scale, plus (feature_weight > 0) log irradiance on the normals
+    split_space = pos / length_scale
+    if feature_weight > 0:
+        logf = np.log(np.maximum(feat, 1e-6 * max(float(feat.max()), 1e-30)))
+        split_space = np.concatenate([split_space, feature_weight * logf], axis=1)
+    max_clusters = max_clusters or max(n, 1)
+    # nodes
+    axis, offset, children, leaf_of = [], [], [], []
+    members: dict[int, np.ndarray] = {}
+    errs: dict[int, float] = {}
+
+    def new_node(idx: np.ndarray) -> int:
+        nid = len(offset)
+        axis.append(np.zeros(3))
+        offset.append(0.0)
+        children.append([-1, -1])
+        leaf_of.append(-1)
+        members[nid] = idx
+        errs[nid], _ = _cluster_error(feat[idx], criterion)
+        return nid
+
+    heap: list[tuple[float, int]] = []
+    if n:
+        root = new_node(np.arange(n))
+        heapq.heappush(heap, (-errs[root], root))
+    n_leaves = 1 if n else 0
+    done: list[int] = []
+    while heap:
+        neg, nid = heapq.heappop(heap)
+        idx = members[nid]
+        if -neg <= threshold or len(idx) <= 1 or n_leaves >= max_clusters:
+            done.append(nid)
+            continue
+        p = split_space[idx]
+        ax = _split_axis(p)
+        proj = p @ ax
+        off = float(proj.mean())
+        right = proj > off
+        if right.all() or not right.any():  # degenerate spread: split at the median rank
+            order = np.argsort(proj, kind="stable")
+            right = np.zeros(len(idx), bool)
+            right[order[len(idx) // 2 :]] = True
+            if right.all() or not right.any() or np.ptp(proj) == 0:
+                done.append(nid)  # identical positions: cannot be split by a plane
+                continue
+            off = float((proj[order[len(idx) // 2 - 1]] + proj[order[len(idx) // 2]]) / 2)
+            right = proj > off
+        # in world units (pos/L)·ax > off ⇔ pos·ax > off·L; feature splits cannot be walked by position
+        axis[nid] = ax[:3] if feature_weight == 0 else np.zeros(3)
+        offset[nid] = off * length_scale if feature_weight == 0 else 0.0
+        a, b = new_node(idx[~right]), new_node(idx[right])
+        children[nid] = [a, b]
+        del members[nid]
+        n_leaves += 1
+        heapq.heappush(heap, (-errs[a], a))
+        heapq.heappush(heap, (-errs[b], b))
+    labels = np.full(n, -1, np.int64)
+    cents, maps, rad, cerr = [], [], [], []
+    for cid, nid in enumerate(sorted(done)):
+        idx = members[nid]
+        leaf_of[nid] = cid
+        labels[idx] = cid
+        c = pos[idx].mean(axis=0)
+        cents.append(c)
+        maps.append(envs[idx].astype(np.float64).mean(axis=0))
+        rad.append(float(np.sqrt(((pos[idx] - c) ** 2).sum(1).mean())))
+        cerr.append(errs[nid])
+    order = envs.shape[1] if n else 1
+    return Clustering(
+        centroids=np.asarray(cents, np.float64).reshape(-1, 3),
+        maps=np.asarray(maps, np.float32).reshape(-1, order, 3),
+        radius=np.asarray(rad),
+        errors=np.asarray(cerr),
+        labels=labels,
+        node_axis=np.asarray(axis, np.float64).reshape(-1, 3),
+        node_offset=np.asarray(offset, np.float64),
+        node_children=np.asarray(children, np.int64).reshape(-1, 2),
+        node_leaf=np.asarray(leaf_of, np.int64),
+        threshold=float(threshold),
+        criterion=criterion,
+        positional=feature_weight == 0,
+    )

@@ -1,0 +1,184 @@
+"""The local-environment stage end to end: proxies → per-instance environments (cached) →
+clusters → interpolated environments in ``scene.env_sh``, plus the terrain transfer.
+
+Caches live in ``default_cache_dir()/"envlight"``, named by a content hash of everything
+that changes the result (sky SH and sun, terrain mesh and albedo, instance transforms,
+species geometry and proxy optics, settings), written atomically.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from lumifolia.cache import Hasher, atomic_save_npz, default_cache_dir, load_npz
+from lumifolia.envlight.cluster import Clustering, cluster_environments
+from lumifolia.envlight.geometry import OcclusionScene
+from lumifolia.envlight.ground import terrain_transfer_with
+from lumifolia.envlight.interpolate import interpolate_environments
+from lumifolia.envlight.local import local_environments_flat, split_by_species
+from lumifolia.envlight.metrics import irradiance_features, irradiance_rel_error, sh_rel_error
+from lumifolia.envlight.proxies import CrownProxy, build_proxy
+from lumifolia.scene.types import Scene
+
+VERSION = "envlight-1"
+DEFAULT_THRESHOLD = 0.015
+FULL_GEOMETRY_LIMIT = 3_000_000  # triangles of all instances together; above: crown proxies
+
+
+def scene_proxies(scene: Scene) -> dict[str, CrownProxy]:
+    """Crown proxy per species (opacity measured, or the scene file's ``opacity`` override)."""
+    over = scene.meta.get("proxy_opacity", {}) if scene.meta else {}
+    return {ps.name: build_proxy(ps.model, over.get(ps.name)) for ps in scene.species}
+
+
+def choose_mode(scene: Scene, mode: str = "auto") -> str:
+    if mode != "auto":
+        return mode
+    tris = sum(ps.count * ps.model.n_triangles for ps in scene.species)
+    return "full" if tris <= FULL_GEOMETRY_LIMIT else "proxy"
+
+
+def scene_hash(scene: Scene, proxies: dict[str, CrownProxy], settings: dict) -> str:
+    h = Hasher().add_json({"version": VERSION, **settings})
+    h.add_array(np.asarray(scene.sky.sh, np.float32))
+    sun = scene.sky.sun
+    if sun is not None:
+        h.add_array(np.asarray(sun.direction, np.float64)).add_array(np.asarray(sun.irradiance, np.float64))
+    t = scene.terrain
+    if t is not None:
+        for a in (t.positions, t.faces, t.albedo, t.normals):
+            h.add_array(a)
+    for ps in scene.species:
+        h.add_json(ps.name).add_array(ps.world_from_object)
+        pr = proxies[ps.name]
+        h.add_json([pr.center.tolist(), pr.a, pr.b, pr.opacity, pr.albedo.tolist(), pr.transmittance.tolist()])
+        if settings.get("mode") == "full":
+            for p in ps.model.parts:
+                h.add_array(p.positions).add_array(p.faces)
+                h.add_json([p.material.mean_albedo.tolist(), p.material.transmittance.tolist(), p.material.alpha_mode])
+    return h.hexdigest()
+
+
+@dataclass
+class LightingResult:
+    """What :func:`prepare_scene_lighting` computed (flat arrays in scene instance order)."""
+
+    exact: np.ndarray  # (N, n², 3) per-instance environments
+    reconstructed: np.ndarray  # (N, n², 3) interpolated from the clusters
+    clustering: Clustering
+    positions: np.ndarray
+    seconds_local_env: float
+    seconds_clustering: float
+    cached: bool
+    mode: str
+    stats: dict = field(default_factory=dict)
+
+
+def compute_local_environments(
+    scene: Scene, order: int = 5, n_dirs: int = 128, mode: str = "auto", multi_point: bool = True,
+    cache_dir: Path | None = None, progress: bool = True, use_cache: bool = True,
+) -> tuple[np.ndarray, float, bool, str]:
+    """Per-instance world-frame environments (N, n², 3), seconds, whether from the cache, mode."""
+    t0 = time.perf_counter()
+    mode = choose_mode(scene, mode)
+    proxies = scene_proxies(scene)
+    settings = {"order": order, "n_dirs": n_dirs, "mode": mode, "multi_point": multi_point}
+    key = scene_hash(scene, proxies, settings)
+    path = Path(cache_dir or default_cache_dir() / "envlight") / f"env-{key[:32]}.npz"
+    if use_cache and path.is_file():
+        try:
+            data = load_npz(path)
+            if str(data["hash"]) == key:
+                return data["env"], float(data["seconds"]), True, mode
+        except (OSError, KeyError, ValueError):
+            pass  # a broken cache file is recomputed
+    env = local_environments_flat(scene, proxies, order, n_dirs, mode, multi_point, progress=progress)
+    seconds = time.perf_counter() - t0
+    if use_cache:
+        atomic_save_npz(path, env=env, hash=np.array(key), seconds=np.array(seconds))
+    return env, seconds, False, mode
+
+
+def local_environments(scene: Scene, order: int = 5, **kwargs) -> dict[str, np.ndarray]:
+    """Exact per-instance environments per species name, (N, n², 3) world frame (cached)."""
+    env, *_ = compute_local_environments(scene, order, **kwargs)
+    return split_by_species(scene, env)
+
+
+def instance_positions(scene: Scene) -> np.ndarray:
+    if not scene.species:
+        return np.zeros((0, 3))
+    return np.concatenate([ps.positions.astype(np.float64) for ps in scene.species])
+
+
+def evaluate(exact: np.ndarray, approx: np.ndarray) -> dict:
+    fe, fa = irradiance_features(exact), irradiance_features(approx)
+    ie = irradiance_rel_error(fa, fe)
+    se = sh_rel_error(approx, exact)
+    return {
+        "irradiance_rel_error_mean": float(ie.mean()) if len(ie) else 0.0,
+        "irradiance_rel_error_max": float(ie.max()) if len(ie) else 0.0,
+        "irradiance_rel_error_p95": float(np.percentile(ie, 95)) if len(ie) else 0.0,
+        "sh_rel_error_mean": float(se.mean()) if len(se) else 0.0,
+    }
+
+
+def prepare_scene_lighting(
+    scene: Scene, order: int = 5, threshold: float = DEFAULT_THRESHOLD, n_dirs: int = 128,
+    mode: str = "auto", criterion: str = "mean", k: int = 8, cache_dir: Path | None = None,
+    progress: bool = True, use_cache: bool = True,
+) -> LightingResult:
+    """Fill ``scene.env_sh`` with interpolated local environments; return them with statistics."""
+    env, secs_env, cached, mode = compute_local_environments(
+        scene, order, n_dirs, mode, cache_dir=cache_dir, progress=progress, use_cache=use_cache)
+    pos = instance_positions(scene)
+    t0 = time.perf_counter()
+    cl = cluster_environments(pos, env, threshold, criterion)
+    rec = interpolate_environments(cl, pos, k=k)
+    secs_cl = time.perf_counter() - t0
+    scene.env_sh = split_by_species(scene, rec)
+    n = len(pos)
+    per_inst_bytes = n * order * order * 3 * 4
+    stats = {
+        "scene": scene.name,
+        "instances": n,
+        "clusters": cl.n_clusters,
+        "threshold": threshold,
+        "criterion": criterion,
+        "storage_ratio": cl.storage_bytes() / per_inst_bytes if n else 0.0,
+        "storage_ratio_maps_only": cl.n_clusters / n if n else 0.0,
+        **evaluate(env, rec),
+        "seconds_local_env": secs_env,
+        "seconds_clustering": secs_cl,
+        "local_env_cached": cached,
+        "neighbour_geometry": mode,
+        "sh_order": order,
+        "directions": n_dirs,
+    }
+    return LightingResult(env, rec, cl, pos, secs_env, secs_cl, cached, mode, stats)
+
+
+def terrain_transfer(scene: Scene, order: int = 5, n_dirs: int = 64, cache_dir: Path | None = None,
+                     use_cache: bool = True) -> np.ndarray:
+    """Per terrain vertex SH transfer (V, n²) of the sky occluded by plant proxies and terrain (cached)."""
+    if scene.terrain is None:
+        return np.zeros((0, order * order), np.float32)
+    proxies = scene_proxies(scene)
+    key = scene_hash(scene, proxies, {"order": order, "n_dirs": n_dirs, "mode": "proxy", "what": "terrain"})
+    path = Path(cache_dir or default_cache_dir() / "envlight") / f"terrain-{key[:32]}.npz"
+    if use_cache and path.is_file():
+        try:
+            data = load_npz(path)
+            if str(data["hash"]) == key:
+                return data["transfer"]
+        except (OSError, KeyError, ValueError):
+            pass
+    occ = OcclusionScene(scene, proxies, "proxy")
+    tv = terrain_transfer_with(occ, scene, order, n_dirs)
+    if use_cache:
+        atomic_save_npz(path, transfer=tv, hash=np.array(key))
+    return tv

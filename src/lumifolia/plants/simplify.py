@@ -1,0 +1,243 @@
+"""Simplified versions of a plant for level of detail.
+
+Level 0 is the model itself; every further level has fewer triangles:
+
+* procedural species are rebuilt with the same seed and ``lod=level``: each level
+  quarters the number of leaves and doubles their length (same leaf area), and
+  divides branch segments and tube sides by 1.5 (twigs vanish at level 3);
+* imported models: bark (and other) parts are decimated by vertex clustering on a
+  grid whose cell is searched so that at most 0.5^level of the triangles remain
+  (cluster vertices = mean position/normal/uv) — or by quadric decimation if the optional
+  fast-simplification package is installed; leaf parts are thinned by whole
+  leaf cards (connected components): a seeded 0.5^level of the cards is kept and each
+  kept card is scaled about its centroid by sqrt(area before / area kept), so the
+  geometric leaf area is kept (to float precision). Leaf parts that are one welded
+  mesh (fewer than 8 cards) are decimated like bark instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from lumifolia.errors import LumifoliaError
+from lumifolia.plants.geometry import triangle_areas
+from lumifolia.plants.mesh import make_part
+from lumifolia.plants.model import MeshPart, PlantModel
+
+MIN_CARDS_FOR_THINNING = 8
+
+
+def leaf_area(model: PlantModel, *, opaque: bool = False) -> float:
+    """One-sided area (m²) of all leaf-kind triangles.
+
+    ``opaque=True`` counts only the part that survives the alpha cut-out: each triangle's
+    area × the fraction of its 36 equal-area sub-triangle centroids whose texel alpha ≥
+    alpha_cutoff (nearest texel).
+    """
+    total = 0.0
+    for p in model.parts:
+        if p.material.kind != "leaf":
+            continue
+        a = triangle_areas(p.positions, p.faces)
+        if opaque:
+            a = a * _opaque_fraction(p)
+        total += float(a.sum())
+    return total
+
+
+def _subtriangle_centroids(n: int = 6) -> np.ndarray:
+    """Barycentric centroids of the n² equal sub-triangles of a regular subdivision."""
+    pts = [((i + 1 / 3) / n, (j + 1 / 3) / n) for i in range(n) for j in range(n - i)]
+    pts += [((i + 2 / 3) / n, (j + 2 / 3) / n) for i in range(n - 1) for j in range(n - 1 - i)]
+    a = np.array(pts)
+    return np.column_stack([a, 1.0 - a.sum(axis=1)])
+
+
+_BARY = _subtriangle_centroids()
+
+
+def _opaque_fraction(p: MeshPart) -> np.ndarray:
+    m = p.material
+    tex = m.color_texture
+    if tex is None or tex.shape[-1] != 4 or m.alpha_mode != "MASK":
+        return np.ones(p.n_triangles)
+    uv = np.einsum("bk,fkc->fbc", _BARY, p.uvs[p.faces].astype(np.float64))
+    h, w = tex.shape[:2]
+    col = np.clip((np.mod(uv[..., 0], 1.0) * w).astype(np.int64), 0, w - 1)
+    row = np.clip((np.mod(uv[..., 1], 1.0) * h).astype(np.int64), 0, h - 1)
+    return (tex[row, col, 3] >= m.alpha_cutoff).mean(axis=1)
+
+
+def simplify(model: PlantModel, level: int) -> PlantModel:
+    """A coarser version of ``model`` (level 0 = the model unchanged)."""
+    level = int(level)
+    if level < 0:
+        raise LumifoliaError(f"simplify: level must be ≥ 0, got {level}")
+    if level == 0:
+        return model
+    meta = model.meta
+    if meta.get("procedural") and meta.get("species"):
+        from lumifolia.plants.api import build_species
+
+        params = dict(meta.get("params", {}))
+        params["lod"] = int(params.get("lod", 0)) + level
+        out = build_species(meta["species"], meta.get("seed", 0), **params)
+        a0, a1 = leaf_area(model), leaf_area(out)
+        if a0 > 0 and a1 > 0:  # leaf counts are quantised per twig: restore the exact area
+            out.parts = [scale_cards(p, a0 / a1) if p.material.kind == "leaf" else p
+                         for p in out.parts]
+        out.name = model.name
+        out.meta["lod_level"] = level
+        out.meta["leaf_area_m2"] = leaf_area(out)
+        return out
+    parts = []
+    for p in model.parts:
+        if p.material.kind == "leaf":
+            parts.append(thin_leaf_cards(p, level))
+        else:
+            parts.append(cluster_decimate(p, 0.5**level))
+    out = PlantModel(name=model.name, parts=parts, source=model.source, meta=dict(meta))
+    out.meta["lod_level"] = level
+    return out
+
+
+def _components(faces: np.ndarray, n_vertices: int) -> tuple[int, np.ndarray]:
+    """Connected components of a triangle mesh by shared vertices: (count, label per face)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    f = faces.astype(np.int64)
+    rows = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
+    cols = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+    g = coo_matrix((np.ones(rows.size, np.int8), (rows, cols)), shape=(n_vertices, n_vertices))
+    n, labels = connected_components(g, directed=False)
+    return n, labels[f[:, 0]]
+
+
+def scale_cards(p: MeshPart, area_factor: float) -> MeshPart:
+    """Scale every leaf card about its centroid so that the part's area changes by
+    ``area_factor``."""
+    n, label = _components(p.faces, p.n_vertices)
+    return _keep_and_scale(p, n, label, np.ones(n, bool), np.sqrt(area_factor))
+
+
+def thin_leaf_cards(p: MeshPart, level: int, seed: int = 0) -> MeshPart:
+    keep_frac = 0.5**level
+    n, label = _components(p.faces, p.n_vertices)
+    if n < MIN_CARDS_FOR_THINNING:
+        return cluster_decimate(p, keep_frac)
+    rng = np.random.default_rng(seed)
+    n_keep = max(1, int(round(n * keep_frac)))
+    kept = np.zeros(n, bool)
+    kept[rng.permutation(n)[:n_keep]] = True
+    areas = triangle_areas(p.positions, p.faces)
+    s = np.sqrt(areas.sum() / max(areas[kept[label]].sum(), 1e-30))
+    return _keep_and_scale(p, n, label, kept, s)
+
+
+def _keep_and_scale(p: MeshPart, n: int, label: np.ndarray, kept: np.ndarray,
+                    s: float) -> MeshPart:
+    areas = triangle_areas(p.positions, p.faces)
+    fmask = kept[label]
+    faces = p.faces[fmask]
+    used = np.unique(faces)
+    remap = -np.ones(p.n_vertices, np.int64)
+    remap[used] = np.arange(used.size)
+    vlabel = np.empty(p.n_vertices, np.int64)
+    vlabel[p.faces.ravel()] = np.repeat(label, 3)
+    pos = p.positions.astype(np.float64)
+    # centroid of each card (area-weighted triangle centroids)
+    tri_c = pos[p.faces].mean(axis=1)
+    cen = np.zeros((n, 3))
+    w = np.zeros(n)
+    np.add.at(cen, label, tri_c * areas[:, None])
+    np.add.at(w, label, areas)
+    cen /= np.maximum(w, 1e-30)[:, None]
+    c = cen[vlabel[used]]
+    new_pos = c + (pos[used] - c) * s
+    return replace(p, positions=new_pos.astype(np.float32), normals=p.normals[used],
+                   tangents=p.tangents[used], uvs=p.uvs[used],
+                   faces=remap[faces].astype(np.int32))
+
+
+def _cluster(p: MeshPart, cell: float):
+    pos = p.positions.astype(np.float64)
+    lo = pos.min(axis=0)
+    key3 = np.floor((pos - lo) / cell).astype(np.int64)
+    dims = key3.max(axis=0) + 1
+    key = (key3[:, 0] * dims[1] + key3[:, 1]) * dims[2] + key3[:, 2]  # 1-D: fast np.unique
+    _, inv = np.unique(key, return_inverse=True)
+    inv = inv.ravel()
+    f = inv[p.faces]
+    ok = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
+    f = f[ok]
+    if f.size:
+        k = np.int64(inv.max() + 1)
+        s = np.sort(f, axis=1).astype(np.int64)
+        _, idx = np.unique((s[:, 0] * k + s[:, 1]) * k + s[:, 2], return_index=True)
+        f = f[np.sort(idx)]
+    return inv, f
+
+
+def quadric_decimate(p: MeshPart, keep_frac: float) -> MeshPart | None:
+    """Quadric decimation through trimesh + fast-simplification when that is installed (not
+    a dependency): vertex attributes come from the nearest original vertex. None if absent."""
+    try:
+        import fast_simplification  # noqa: F401
+        import trimesh
+        from scipy.spatial import cKDTree
+    except ImportError:
+        return None
+    target = max(1, int(p.n_triangles * keep_frac))
+    mesh = trimesh.Trimesh(p.positions, p.faces, process=False)
+    try:
+        out = mesh.simplify_quadric_decimation(face_count=target)
+    except Exception:  # any failure: fall back to clustering
+        return None
+    if len(out.faces) == 0 or len(out.faces) > target:
+        return None
+    _, near = cKDTree(p.positions).query(out.vertices)
+    return make_part(p.material, out.vertices, out.faces, p.normals[near], p.uvs[near],
+                     source=f"simplify({p.material.name})", drop_degenerate=False)
+
+
+def cluster_decimate(p: MeshPart, keep_frac: float) -> MeshPart:
+    """Vertex clustering with the cell size bisected so that ≤ keep_frac·F triangles remain
+    (quadric decimation instead if fast-simplification is installed)."""
+    target = max(1, int(p.n_triangles * keep_frac))
+    if p.n_triangles <= 1 or keep_frac >= 1.0:
+        return p
+    quadric = quadric_decimate(p, keep_frac)
+    if quadric is not None:
+        return quadric
+    ext = float(np.ptp(p.positions, axis=0).max())
+    lo_c, hi_c = ext * 1e-5, ext
+    best = None
+    for _ in range(24):
+        mid = np.sqrt(lo_c * hi_c)
+        inv, f = _cluster(p, mid)
+        if f.shape[0] <= target:
+            best, hi_c = (inv, f), mid
+        else:
+            lo_c = mid
+    if best is None:
+        best = _cluster(p, hi_c)
+    inv, f = best
+    k = int(inv.max()) + 1
+    cnt = np.bincount(inv, minlength=k).astype(np.float64)[:, None]
+
+    def mean(a):
+        out = np.zeros((k, a.shape[1]))
+        np.add.at(out, inv, a.astype(np.float64))
+        return out / cnt
+
+    used = np.unique(f)
+    remap = -np.ones(k, np.int64)
+    remap[used] = np.arange(used.size)
+    pos, nrm, uv = mean(p.positions)[used], mean(p.normals)[used], mean(p.uvs)[used]
+    faces = remap[f]
+    faces = faces[triangle_areas(pos, faces) > 1e-14]  # collapsed slivers, silently
+    return make_part(p.material, pos, faces, nrm, uv, source=f"simplify({p.material.name})",
+                     drop_degenerate=False)

@@ -1,0 +1,113 @@
+"""CLI: ``lumifolia compare [SCENE] [--spp N] [--width W --height H] [--out-dir DIR] [--json]``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from lumifolia.cli import add_json_flag, set_handler
+from lumifolia.errors import LumifoliaError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "compare",
+        help="path-trace a reference (Mitsuba 3) and compare our full and baseline renders with it",
+        description="Writes reference.exr, full.exr, baseline.exr, FLIP maps, a side-by-side "
+        "figure "
+        "and metrics.json into --out-dir, and prints the numbers.",
+    )
+    p.add_argument(
+        "scene",
+        nargs="?",
+        default=None,
+        help="a scene file (.toml), or a comparison scene: backlit-shrub, front-tree, stand, tiny "
+        "(default: the default scene)",
+    )
+    p.add_argument("--camera", default=None, help="camera name (default: the scene's first)")
+    p.add_argument("--spp", type=int, default=256, help="reference samples per pixel (default 256)")
+    p.add_argument(
+        "--spp-per-pass", type=int, default=16, help="samples per cached pass (default 16)"
+    )
+    p.add_argument("--max-depth", type=int, default=16, help="path length limit (default 16)")
+    p.add_argument("--width", type=int, default=320)
+    p.add_argument("--height", type=int, default=240)
+    p.add_argument("--out-dir", type=Path, default=Path("compare_out"))
+    p.add_argument(
+        "--variant", default=None, help="Mitsuba variant (default: llvm_ad_rgb, else scalar_rgb)"
+    )
+    add_json_flag(p)
+    set_handler(p, _run, _format)
+
+
+def load_compare_scene(spec: str | None):
+    from lumifolia.reference import scenes
+
+    if spec in scenes.NAMES:
+        return scenes.build(spec)
+    if spec is None:
+        try:
+            from lumifolia.scene import default_scene
+        except ImportError:
+            return scenes.build("tiny")
+        return default_scene()
+    from lumifolia.scene import load_scene
+
+    return load_scene(spec)
+
+
+def _run(args: argparse.Namespace) -> dict:
+    from lumifolia.reference.compare import compare
+
+    if (
+        args.spp < 1
+        or args.width < 8
+        or args.height < 8
+        or args.spp_per_pass < 1
+        or args.max_depth < 1
+    ):
+        raise LumifoliaError(
+            "--spp, --spp-per-pass and --max-depth must be ≥ 1, --width/--height ≥ 8"
+        )
+    scene = load_compare_scene(args.scene)
+    return compare(
+        scene,
+        args.camera,
+        args.width,
+        args.height,
+        args.spp,
+        args.out_dir,
+        spp_per_pass=args.spp_per_pass,
+        max_depth=args.max_depth,
+        progress=not args.json,
+        variant=args.variant,
+    )
+
+
+def _format(r: dict) -> str:
+    def f(x):
+        return "n/a" if x is None or x != x else f"{x:.4f}"
+
+    lines = [
+        f"scene {r['scene']} camera {r['camera']}  {r['width']}x{r['height']}  "
+        f"{r['spp']} spp ({r['variant']})",
+        f"{'':10s} {'FLIP':>8s} {'HDR-FLIP':>9s} {'relMSE':>8s} {'SSIM':>7s} "
+        f"{'leaf':>7s} {'bark':>7s} {'ground':>7s}",
+    ]
+    for mode in ("baseline", "full"):
+        lines.append(
+            f"{mode:10s} {f(r[f'flip_{mode}']):>8s} {f(r[f'flip_hdr_{mode}']):>9s} "
+            f"{f(r[f'relmse_{mode}']):>8s} "
+            f"{f(r[f'ssim_{mode}']):>7s} {f(r[f'leaf_luminance_ratio_{mode}']):>7s} "
+            f"{f(r[f'bark_luminance_ratio_{mode}']):>7s} "
+            f"{f(r[f'ground_luminance_ratio_{mode}']):>7s}"
+        )
+    lines.append("(luminance columns: ours / reference, mean over the region)")
+    s = r["seconds"]
+    lines.append(
+        f"seconds: reference {s['reference']:.1f}, full {s['full']:.2f}, "
+        f"baseline {s['baseline']:.2f}, "
+        f"total {s['total']:.1f}"
+    )
+    lines.append(f"figure: {r['files']['figure']}")
+    return "\n".join(lines)

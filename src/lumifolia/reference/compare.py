@@ -1,0 +1,205 @@
+"""Our real-time images against the path-traced reference: files, figure, numbers.
+
+``compare(scene, ...)`` renders the reference (cached, resumable), our full and
+baseline images (``lumifolia.render.render_scene``), the region mask, FLIP error
+maps and a side-by-side figure (baseline | full | reference | FLIP baseline |
+FLIP full), and returns the metrics as a dict (see docs/reference.md for keys).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from lumifolia.cache import atomic_path, atomic_write_bytes
+from lumifolia.errors import LumifoliaError
+from lumifolia.reference import metrics as M
+from lumifolia.reference.mitsuba_export import REGION_CODES, resolve_camera
+from lumifolia.scene.types import Camera, Scene
+
+Renderer = Callable[[Scene, Camera, int, int, str], np.ndarray]
+MODES = ("full", "baseline")
+
+
+def default_renderer(
+    scene: Scene, camera: Camera, width: int, height: int, mode: str
+) -> np.ndarray:
+    """Our renderer (``lumifolia.render.render_scene``) in ``mode`` full or baseline."""
+    try:
+        from lumifolia.render import RenderSettings, render_scene
+    except ImportError as exc:
+        raise LumifoliaError(f"the real-time renderer is not available ({exc})") from exc
+    return np.asarray(
+        render_scene(scene, camera, width, height, RenderSettings(mode=mode)), np.float32
+    )
+
+
+def _png(path: Path, rgb01: np.ndarray) -> None:
+    from PIL import Image
+
+    arr = (np.clip(rgb01, 0, 1) * 255 + 0.5).astype(np.uint8)
+    with atomic_path(path, suffix=".png") as tmp:
+        Image.fromarray(arr).save(tmp, format="PNG")
+
+
+def _magma(err: np.ndarray) -> np.ndarray:
+    from matplotlib import colormaps
+
+    return colormaps["magma"](np.clip(err, 0, 1))[..., :3]
+
+
+def side_by_side(path: Path, panels: list[tuple[str, np.ndarray]], scale: int = 1) -> None:
+    """Panels (label, [0,1] RGB) next to each other with their labels above, as one PNG."""
+    from PIL import Image, ImageDraw
+
+    h, w = panels[0][1].shape[:2]
+    pad = 14
+    fig = Image.new("RGB", (w * scale * len(panels), h * scale + pad), (255, 255, 255))
+    draw = ImageDraw.Draw(fig)
+    for i, (label, img) in enumerate(panels):
+        tile = Image.fromarray((np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8))
+        if scale != 1:
+            tile = tile.resize((w * scale, h * scale), Image.NEAREST)
+        fig.paste(tile, (i * w * scale, pad))
+        draw.text((i * w * scale + 2, 1), label, fill=(0, 0, 0))
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.save(tmp, format="PNG")
+
+
+def image_metrics(test: np.ndarray, ref: np.ndarray, mask: np.ndarray) -> dict:
+    """All numbers for one image against the reference."""
+    flip_l, map_l = M.flip_ldr(test, ref)
+    flip_h, _ = M.flip_hdr(test, ref)
+    ratios = M.luminance_ratios(
+        test, ref, mask, {k: v for k, v in REGION_CODES.items() if k != "sky"}
+    )
+    return {
+        "flip": flip_l,
+        "flip_hdr": flip_h,
+        "relmse": M.relmse(test, ref),
+        "ssim": M.ssim(test, ref),
+        "ratios": ratios,
+        "flip_map": map_l,
+    }
+
+
+def compare(
+    scene: Scene,
+    camera: Camera | str | None = None,
+    width: int = 320,
+    height: int = 240,
+    spp: int = 256,
+    out_dir: str | Path = "compare_out",
+    renderer: Renderer | None = None,
+    spp_per_pass: int = 16,
+    max_depth: int = 16,
+    progress: bool = True,
+    variant: str | None = None,
+) -> dict:
+    """Render everything, write the files into ``out_dir`` and return the metrics dict."""
+    import mitsuba as mi
+
+    from lumifolia.reference.mitsuba_export import export_scene
+    from lumifolia.reference.pathtrace import render_reference, write_exr
+    from lumifolia.reference.regions import region_mask
+
+    t_start = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cam = resolve_camera(scene, camera)
+    renderer = renderer or default_renderer
+
+    ref = render_reference(
+        scene,
+        cam,
+        width,
+        height,
+        spp,
+        spp_per_pass=spp_per_pass,
+        max_depth=max_depth,
+        progress=progress,
+        variant=variant,
+    )
+    mask = region_mask(
+        mi.load_dict(export_scene(scene, cam, width, height, 1, max_depth, variant=variant))
+    )
+    images, seconds = {}, {"reference": ref.seconds}
+    for mode in MODES:
+        t = time.perf_counter()
+        img = np.asarray(renderer(scene, cam, width, height, mode), np.float32)[..., :3]
+        seconds[mode] = time.perf_counter() - t
+        if img.shape != (height, width, 3):
+            raise LumifoliaError(
+                f"renderer returned shape {img.shape} for mode {mode}, "
+                f"expected {(height, width, 3)}"
+            )
+        images[mode] = img
+
+    files = {
+        "reference": out / "reference.exr",
+        "full": out / "full.exr",
+        "baseline": out / "baseline.exr",
+        "flip_full": out / "flip_full.png",
+        "flip_baseline": out / "flip_baseline.png",
+        "regions": out / "regions.png",
+        "figure": out / "side_by_side.png",
+        "json": out / "metrics.json",
+    }
+    write_exr(files["reference"], ref.image)
+    result: dict = {
+        "scene": scene.name,
+        "camera": cam.name,
+        "width": width,
+        "height": height,
+        "spp": ref.spp,
+        "variant": ref.variant,
+        "reference_key": ref.key,
+    }
+    exposure = M.reference_exposure(ref.image)
+    panels = []
+    for mode in ("baseline", "full"):
+        write_exr(files[mode], images[mode])
+        m = image_metrics(images[mode], ref.image, mask)
+        _png(files[f"flip_{mode}"], _magma(m["flip_map"]))
+        result[f"flip_{mode}"] = m["flip"]
+        result[f"flip_hdr_{mode}"] = m["flip_hdr"]
+        result[f"relmse_{mode}"] = m["relmse"]
+        result[f"ssim_{mode}"] = m["ssim"]
+        for region, ratio in m["ratios"].items():
+            result[f"{region}_luminance_ratio_{mode}"] = ratio
+        panels.append((mode, M.tonemap_ldr(images[mode], exposure), m["flip_map"]))
+    for region, code in REGION_CODES.items():
+        result[f"{region}_pixels"] = int((mask == code).sum())
+        result[f"{region}_luminance_reference"] = M.region_luminance(ref.image, mask, code)
+    palette = np.array(
+        [[0.55, 0.75, 1.0], [0.2, 0.7, 0.2], [0.45, 0.3, 0.15], [0.6, 0.55, 0.45], [0.8, 0.2, 0.8]]
+    )
+    _png(files["regions"], palette[np.minimum(mask, len(palette) - 1)])
+    side_by_side(
+        files["figure"],
+        [
+            ("baseline", panels[0][1]),
+            ("full", panels[1][1]),
+            ("reference", M.tonemap_ldr(ref.image, exposure)),
+            ("FLIP baseline", _magma(panels[0][2])),
+            ("FLIP full", _magma(panels[1][2])),
+        ],
+        scale=2 if width < 200 else 1,
+    )
+    seconds["total"] = time.perf_counter() - t_start
+    result["seconds"] = seconds
+    result["files"] = {k: str(v) for k, v in files.items()}
+    atomic_write_bytes(files["json"], json.dumps(_clean(result), indent=2).encode())
+    return result
+
+
+def _clean(obj):
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj

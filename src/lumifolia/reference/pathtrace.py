@@ -1,0 +1,191 @@
+"""Path-traced references, rendered in passes and resumable from a cached partial EXR.
+
+The cache key is a content hash of the scene (geometry, materials, textures,
+transforms, sky, sun, camera) and of the render settings. After each pass the
+running mean is written atomically to ``<cache>/reference/<hash>/partial.exr``
+with a small JSON beside it (passes and samples done), so an interrupted render
+resumes where it stopped; a finished one is returned from the cache at once.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from lumifolia.cache import Hasher, atomic_path, atomic_write_bytes, default_cache_dir
+from lumifolia.errors import InputFileError
+from lumifolia.scene.types import Camera, Scene
+
+# Bump when the exporter or the BSDF changes what a reference means.
+REFERENCE_VERSION = 3
+
+
+@dataclass
+class ReferenceResult:
+    image: np.ndarray  # (H, W, 3) float32 linear radiance
+    spp: int
+    seconds: float  # wall time spent in this call
+    cached_spp: int  # samples that came from the cache
+    path: Path | None  # the cached EXR
+    variant: str
+    key: str
+
+
+def scene_hash(scene: Scene, camera: Camera, settings: dict) -> str:
+    """Content hash of everything that changes the reference image."""
+    h = Hasher().add_json({"version": REFERENCE_VERSION, "settings": settings})
+    h.add_json(
+        {
+            "camera": [
+                camera.eye,
+                camera.target,
+                camera.up,
+                camera.fov_y_deg,
+                camera.near,
+                camera.far,
+            ]
+        }
+    )
+    sky = scene.sky
+    h.add_array(np.asarray(sky.residual, np.float32))
+    if sky.sun is not None:
+        h.add_array(np.asarray(sky.sun.direction, np.float64)).add_array(
+            np.asarray(sky.sun.irradiance, np.float64)
+        )
+    t = scene.terrain
+    if t is not None:
+        for a in (t.positions, t.normals, t.faces, t.albedo):
+            h.add_array(np.asarray(a))
+        if t.color_texture is not None and t.uvs is not None:
+            h.add_array(np.asarray(t.color_texture)).add_array(np.asarray(t.uvs))
+    for placed in scene.species:
+        h.add_json(placed.name).add_array(np.asarray(placed.world_from_object, np.float32))
+        for part in placed.model.parts:
+            m = part.material
+            h.add_json(
+                [
+                    m.kind,
+                    m.base_color,
+                    m.alpha_mode,
+                    m.alpha_cutoff,
+                    m.schlick.roughness,
+                    m.schlick.isotropy,
+                    m.schlick.f0,
+                    m.translucency_color,
+                    m.translucency,
+                ]
+            )
+            for a in (part.positions, part.normals, part.uvs, part.faces):
+                h.add_array(np.asarray(a))
+            if m.color_texture is not None:
+                h.add_array(np.asarray(m.color_texture, np.float32))
+    return h.hexdigest()
+
+
+def write_exr(path: str | Path, img: np.ndarray) -> None:
+    """Linear float EXR, written atomically (Mitsuba's Bitmap writer)."""
+    import mitsuba as mi
+
+    with atomic_path(path, suffix=".exr") as tmp:
+        mi.Bitmap(np.ascontiguousarray(img, np.float32)).write(str(tmp))
+
+
+def read_exr(path: str | Path) -> np.ndarray:
+    import mitsuba as mi
+
+    try:
+        return np.array(mi.Bitmap(str(path)), dtype=np.float32)[..., :3]
+    except Exception as exc:  # noqa: BLE001 - Mitsuba raises RuntimeError with its own text
+        raise InputFileError(path, f"cannot read EXR ({exc})") from exc
+
+
+def render_reference(
+    scene: Scene,
+    camera: Camera | str | None = None,
+    width: int = 320,
+    height: int = 240,
+    spp: int = 256,
+    spp_per_pass: int = 16,
+    max_depth: int = 16,
+    cache_dir: Path | None = None,
+    progress: bool = True,
+    variant: str | None = None,
+    max_passes: int | None = None,
+) -> ReferenceResult:
+    """Path-trace ``scene`` to ``spp`` samples per pixel, resuming from the cache.
+
+    ``max_passes`` stops after that many new passes (the partial result stays cached).
+    """
+    import mitsuba as mi
+
+    from lumifolia.reference.mitsuba_export import export_scene, resolve_camera
+    from lumifolia.reference.variant import ensure_variant
+
+    t0 = time.perf_counter()
+    active_variant = ensure_variant(variant)
+    cam = resolve_camera(scene, camera)
+    spp_per_pass = max(1, min(int(spp_per_pass), int(spp)))
+    settings = {
+        "w": int(width),
+        "h": int(height),
+        "depth": int(max_depth),
+        "spp_pass": spp_per_pass,
+        "variant": active_variant,
+    }
+    key = scene_hash(scene, cam, settings)
+    folder = Path(cache_dir or default_cache_dir() / "reference") / key
+    exr, state_file = folder / "partial.exr", folder / "state.json"
+    done, mean = 0, None
+    if exr.exists() and state_file.exists():
+        try:
+            state = json.loads(state_file.read_text())
+            mean = read_exr(exr)
+            done = int(state["spp"])
+            if mean.shape != (height, width, 3) or not np.all(np.isfinite(mean)):
+                done, mean = 0, None
+        except (ValueError, KeyError, InputFileError):
+            done, mean = 0, None  # a damaged cache is recomputed, not trusted
+    cached = done
+    n_total = -(-int(spp) // spp_per_pass)
+    n_done = done // spp_per_pass
+    if n_done < n_total:
+        mi_scene = mi.load_dict(export_scene(scene, cam, width, height, spp_per_pass, max_depth))
+        total = mean.astype(np.float64) * done if mean is not None else np.zeros((height, width, 3))
+        bar = tqdm(
+            total=n_total * spp_per_pass,
+            initial=done,
+            unit="spp",
+            desc="reference",
+            disable=not progress,
+            leave=False,
+        )
+        new = 0
+        for k in range(n_done, n_total):
+            if max_passes is not None and new >= max_passes:
+                break
+            img = np.array(mi.render(mi_scene, spp=spp_per_pass, seed=k), dtype=np.float64)[..., :3]
+            total += img * spp_per_pass
+            done += spp_per_pass
+            new += 1
+            mean = (total / done).astype(np.float32)
+            write_exr(exr, mean)
+            atomic_write_bytes(
+                state_file,
+                json.dumps({"spp": done, "passes": k + 1, "settings": settings}).encode(),
+            )
+            bar.update(spp_per_pass)
+        bar.close()
+    return ReferenceResult(
+        image=mean,
+        spp=done,
+        seconds=time.perf_counter() - t0,
+        cached_spp=cached,
+        path=exr,
+        variant=active_variant,
+        key=key,
+    )

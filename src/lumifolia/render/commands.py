@@ -1,0 +1,158 @@
+"""``lumifolia render``: a headless still of a scene, or of a sky and plant on the default stage."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from lumifolia.errors import LumifoliaError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from lumifolia.cli import add_json_flag, set_handler
+
+    p = subparsers.add_parser(
+        "render",
+        help="render a still (PNG tone-mapped, EXR linear HDR)",
+        description=(
+            "Render SCENE (a scene .toml) headless. Without SCENE: the built-in default scene; "
+            "--sky/--plant put any sky and plant on the default stage with an automatic camera."
+        ),
+    )
+    p.add_argument("scene", nargs="?", help="scene file (.toml); default: the built-in scene")
+    p.add_argument("--sky", help="HDR sky (.hdr/.exr) for the default stage")
+    p.add_argument(
+        "--plant", help="plant file (.obj/.glb/.gltf/.toml) or species name for the default stage"
+    )
+    p.add_argument(
+        "--out", default="frame.png", help="output .png (tone-mapped) or .exr (linear HDR)"
+    )
+    p.add_argument("--width", type=int, default=1280)
+    p.add_argument("--height", type=int, default=976)
+    p.add_argument("--mode", choices=["full", "baseline"], default="full")
+    p.add_argument("--camera", help="camera name in the scene (default: its first camera)")
+    ev = p.add_mutually_exclusive_group()
+    ev.add_argument(
+        "--ev", type=float, help="manual exposure: radiance scaled by 2^-EV before tone mapping"
+    )
+    ev.add_argument(
+        "--auto-exposure",
+        action="store_true",
+        help="exposure from the frame's log-average luminance (default)",
+    )
+    p.add_argument("--no-shadows", action="store_true")
+    p.add_argument("--no-prt", action="store_true", help="unshadowed SH irradiance instead of PRT")
+    p.add_argument("--no-translucency", action="store_true")
+    p.add_argument("--no-normal-maps", action="store_true")
+    p.add_argument("--msaa", type=int, default=4, help="samples per pixel (1 = off)")
+    p.add_argument(
+        "--no-local-env",
+        action="store_true",
+        help="light every instance by the open sky instead of its local environment",
+    )
+    p.add_argument(
+        "--quality",
+        choices=["draft", "final"],
+        default="final",
+        help="draft: cheap PRT (128 samples, 1 bounce) for a quick first render",
+    )
+    add_json_flag(p)
+    set_handler(
+        p,
+        run,
+        format_text=lambda r: (
+            f"wrote {r['out']} ({r['width']}×{r['height']}, {r['mode']}, "
+            f"{r['triangles']} triangles, {r['instances']} instances) in {r['seconds']:.2f} s"
+        ),
+    )
+
+
+def _scene(args: argparse.Namespace):
+    from lumifolia.render.stage import default_stage
+
+    if args.scene and (args.sky or args.plant):
+        raise LumifoliaError(
+            "give either SCENE or --sky/--plant (the latter use the default stage)"
+        )
+    if args.scene:
+        path = Path(args.scene)
+        if not path.exists():
+            raise LumifoliaError(f"{path}: scene file not found")
+        from lumifolia.scene import load_scene
+
+        return load_scene(path)
+    if args.sky or args.plant:
+        if args.sky and not Path(args.sky).exists():
+            raise LumifoliaError(f"{args.sky}: sky file not found")
+        return default_stage(sky=args.sky, plant=args.plant)
+    try:
+        from lumifolia.scene import default_scene  # the meadow, once the scene stage ships it
+    except ImportError:
+        return default_stage()
+    return default_scene()
+
+
+def _local_environments(scene, order: int) -> None:
+    """Fill scene.env_sh through lumifolia.envlight (cached) for scenes with several instances."""
+    if scene.n_instances < 2:
+        return  # one plant on open ground: the sky is its environment
+    try:
+        from lumifolia.envlight import prepare_scene_lighting
+    except ImportError:
+        return
+    prepare_scene_lighting(scene, order=order, progress=True)
+
+
+def run(args: argparse.Namespace) -> dict:
+    from lumifolia.render.camera import auto_camera
+    from lumifolia.render.frame import default_renderer
+    from lumifolia.render.image_io import save_image
+    from lumifolia.render.settings import RenderSettings
+    from lumifolia.render.tonemap import exposure_scale
+    from lumifolia.render.transfers import transfers_for
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".png", ".exr"):
+        raise LumifoliaError(f"{out}: --out must end in .png or .exr")
+    if args.width < 1 or args.height < 1 or args.width > 16384 or args.height > 16384:
+        raise LumifoliaError(f"--width/--height must be 1..16384, got {args.width}×{args.height}")
+    base = RenderSettings.draft if args.quality == "draft" else RenderSettings
+    settings = base(
+        mode=args.mode,
+        shadows=not args.no_shadows,
+        prt=not args.no_prt,
+        translucency=not args.no_translucency,
+        normal_maps=not args.no_normal_maps,
+        msaa=args.msaa,
+        ev=args.ev,
+    ).validated()
+    t0 = time.perf_counter()
+    scene = _scene(args)
+    if args.camera:
+        if args.camera not in scene.cameras:
+            names = ", ".join(scene.cameras) or "none"
+            raise LumifoliaError(
+                f"scene {scene.name!r} has no camera {args.camera!r} (cameras: {names})"
+            )
+        camera = scene.cameras[args.camera]
+    else:
+        camera = next(iter(scene.cameras.values())) if scene.cameras else auto_camera(scene)
+    if not args.no_local_env and scene.env_sh is None and settings.mode == "full" and settings.prt:
+        _local_environments(scene, settings.sh_order)
+    transfers = transfers_for(scene, settings, progress=True)
+    renderer = default_renderer()
+    hdr = renderer.render(scene, camera, args.width, args.height, settings, transfers)
+    save_image(out, hdr, exposure=exposure_scale(hdr, settings.ev, settings.key_value))
+    stats = renderer.stats
+    return {
+        "out": str(out),
+        "width": args.width,
+        "height": args.height,
+        "mode": args.mode,
+        "seconds": round(time.perf_counter() - t0, 3),
+        "triangles": stats.triangles if stats else 0,
+        "instances": stats.instances if stats else 0,
+        "camera": camera.name,
+        "scene": scene.name,
+    }

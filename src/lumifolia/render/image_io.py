@@ -1,0 +1,67 @@
+"""Writing frames: PNG (tone-mapped 8-bit sRGB, Pillow) and EXR (linear HDR), atomically."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from lumifolia.cache import atomic_path
+from lumifolia.errors import LumifoliaError
+from lumifolia.render.tonemap import to_uint8, tonemap
+
+
+def write_exr(path: str | Path, hdr: np.ndarray) -> None:
+    """Linear float32 RGB EXR; through lumifolia.sky's writer when it has one."""
+    img = np.ascontiguousarray(np.asarray(hdr, np.float32)[..., :3])
+    try:
+        from lumifolia.sky import write_hdr  # type: ignore[attr-defined]
+    except ImportError:
+        write_hdr = None
+    if write_hdr is not None:
+        write_hdr(path, img)
+        return
+    import OpenEXR
+
+    with atomic_path(path, suffix=".exr") as tmp:
+        header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+        with OpenEXR.File(header, {"RGB": img}) as f:
+            f.write(str(tmp))
+
+
+def save_image(
+    path: str | Path,
+    hdr: np.ndarray,
+    exposure: float | None = None,
+    ev: float | None = None,
+    key: float = 0.18,
+) -> Path:
+    """Write ``hdr`` (H, W, 3) linear radiance: .png → tone-mapped sRGB (auto exposure unless
+    ``exposure``/``ev``), .exr → the linear values themselves. Returns the path."""
+    path = Path(path)
+    img = np.asarray(hdr, np.float32)
+    if img.ndim != 3 or img.shape[2] < 3:
+        raise LumifoliaError(f"{path}: image must be (H, W, 3), got shape {img.shape}")
+    suffix = path.suffix.lower()
+    if suffix == ".png":
+        from PIL import Image
+
+        ldr = to_uint8(tonemap(img[..., :3], exposure=exposure, ev=ev, key=key))
+        with atomic_path(path, suffix=".png") as tmp:
+            Image.fromarray(ldr, "RGB").save(tmp, format="PNG")
+    elif suffix == ".exr":
+        write_exr(path, img)
+    else:
+        raise LumifoliaError(f"{path}: output must end in .png or .exr")
+    return path
+
+
+def read_exr(path: str | Path) -> np.ndarray:
+    """(H, W, 3) float32 from an RGB EXR (used by tests and tools)."""
+    import OpenEXR
+
+    with OpenEXR.File(str(path)) as f:
+        ch = f.channels()
+        if "RGB" in ch:
+            return np.asarray(ch["RGB"].pixels, np.float32)
+        return np.stack([np.asarray(ch[c].pixels, np.float32) for c in "RGB"], axis=-1)

@@ -1,0 +1,74 @@
+"""RenderSettings: every switch and knob of a frame in one plain dataclass."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Literal
+
+Mode = Literal["full", "baseline", "depth"]
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """What to draw and how.
+
+    mode: "full" (Schlick two-layer sun, translucency, normal maps, PRT indirect),
+        "baseline" (the seed paper's default OpenGL light model: ambient + Lambert +
+        Blinn-Phong, with the same shadow map), or "depth" (depth only, for benchmarks).
+    shadows / prt / translucency / normal_maps: turn single terms off in full mode
+        (prt=False falls back to unshadowed SH irradiance, i.e. the clamped cosine).
+    sky: draw the HDR sky behind the scene.
+    msaa: samples of the HDR target (1 = none); with > 1 cut-out leaves use alpha-to-coverage.
+    ev: manual exposure value (linear scale 2^-ev before the tone curve); None = automatic
+        from the frame's log-average luminance (key ``key_value``).
+    shadow_map_size: resolution of each cascade's tile in the shadow atlas.
+    cascades: number of shadow cascades (1–4).
+    shadow_distance: farthest view depth that gets shadows (None = fitted to the scene).
+    terrain_prt: use the terrain's sky-visibility transfer when lumifolia.envlight offers it.
+    sh_order, prt_samples, prt_bounces: PRT settings when the renderer computes transfers
+        itself (cached by lumifolia.transfer); ``draft()`` gives cheap ones.
+    """
+
+    mode: Mode = "full"
+    shadows: bool = True
+    prt: bool = True
+    translucency: bool = True
+    normal_maps: bool = True
+    sky: bool = True
+    msaa: int = 4
+    ev: float | None = None
+    key_value: float = 0.18
+    shadow_map_size: int = 2048
+    cascades: int = 4
+    shadow_distance: float | None = None
+    split_lambda: float = 0.75
+    normal_offset_texels: float = 1.5
+    polygon_offset: tuple[float, float] = (1.5, 2.0)
+    phong_exponent: float = 32.0
+    terrain_prt: bool = True
+    sh_order: int = 5
+    prt_samples: int = 1024
+    prt_bounces: int = 2
+
+    @classmethod
+    def draft(cls, **changes) -> RenderSettings:
+        """Cheap PRT (few samples, one bounce) and shadows for a quick first render."""
+        base = {"prt_samples": 128, "prt_bounces": 1, "shadow_map_size": 1024, "msaa": 2}
+        base.update(changes)
+        return cls(**base)
+
+    def with_(self, **changes) -> RenderSettings:
+        return replace(self, **changes)
+
+    def validated(self) -> RenderSettings:
+        from lumifolia.errors import LumifoliaError
+
+        if self.mode not in ("full", "baseline", "depth"):
+            raise LumifoliaError(f"render mode must be full, baseline or depth, not {self.mode!r}")
+        if not 1 <= self.cascades <= 4:
+            raise LumifoliaError(f"cascades must be 1..4, not {self.cascades}")
+        if self.msaa < 1 or self.msaa & (self.msaa - 1):
+            raise LumifoliaError(f"msaa must be 1, 2, 4, 8 or 16 samples, not {self.msaa}")
+        if self.shadow_map_size < 16:
+            raise LumifoliaError(f"shadow_map_size too small: {self.shadow_map_size}")
+        return self

@@ -1,0 +1,8 @@
+"""Texture unit assignment shared by the passes (one place, so passes never collide)."""
+
+UNIT_COLOR = 0
+UNIT_NORMAL = 1
+UNIT_TRANSFER = 2
+UNIT_ENV = 3
+UNIT_SHADOW = 4
+UNIT_IMAGE = 5  # sky map / HDR input of full-screen passes

@@ -1,0 +1,9 @@
+// Shared constants and helpers.
+const float PI = 3.14159265358979;
+
+// A 2D float texture used as a flat array (a "texel buffer" that works on GL 3.3 and is
+// not limited by vertex attribute slots): element `index` lives at (index % w, index / w).
+vec4 fetch_linear(sampler2D tex, int index) {
+    int w = textureSize(tex, 0).x;
+    return texelFetch(tex, ivec2(index % w, index / w), 0);
+}

@@ -1,0 +1,28 @@
+// Precomputed radiance transfer, evaluated per vertex.
+//
+// u_transfer: per vertex 2*SH_N texels; texel (side*SH_N + k) = (interreflected rgb, shadowed)
+//   of SH coefficient k on side `side` (0 = the side the normal points to).
+// u_env: per instance 2*SH_N texels; texel k = residual-sky radiance coefficient k (rgb),
+//   texel SH_N + k = residual + sun coefficient k, both already rotated into the object frame.
+// Irradiance on a side: E = shadowed . L_res + interreflected . (L_res + L_sun).
+#include "common.glsl"
+
+uniform sampler2D u_transfer;
+uniform sampler2D u_env;
+uniform int u_vertex_offset;  // first vertex of this part in the model's concatenation
+uniform int u_instance_base;  // first instance of this draw in the env texture
+
+void prt_irradiance(int vertex, int instance, out vec3 e0, out vec3 e1) {
+    int tb = vertex * 2 * SH_N;
+    int eb = instance * 2 * SH_N;
+    e0 = vec3(0.0);
+    e1 = vec3(0.0);
+    for (int k = 0; k < SH_N; ++k) {
+        vec3 l_res = fetch_linear(u_env, eb + k).rgb;
+        vec3 l_tot = fetch_linear(u_env, eb + SH_N + k).rgb;
+        vec4 t0 = fetch_linear(u_transfer, tb + k);
+        vec4 t1 = fetch_linear(u_transfer, tb + SH_N + k);
+        e0 += t0.a * l_res + t0.rgb * l_tot;
+        e1 += t1.a * l_res + t1.rgb * l_tot;
+    }
+}

@@ -1,0 +1,48 @@
+// Schlick's two-layer reflectance (C. Schlick, "An Inexpensive BRDF Model for
+// Physically-based Rendering", 1994). Mirrored in numpy by lumifolia/render/schlick.py;
+// keep the two identical.
+//
+// Top layer: white, glossy, Fresnel-weighted microfacet lobe
+//   top = F(h.v) * [ G(v) G(l) Z(t) A(w) / (4 pi v l) + (1 - G(v) G(l)) / pi ]
+// Lower layer: coloured Lambertian, entering and leaving through the top layer
+//   low = (1 - F(n.v)) (1 - F(n.l)) * albedo / pi
+// F: Schlick's Fresnel approximation; G: Schlick's geometric term; Z: zenith slope
+// distribution (roughness r); A: azimuthal factor (isotropy p) about the tangent.
+#include "common.glsl"
+
+float schlick_fresnel(float f0, float u) {
+    float m = clamp(1.0 - u, 0.0, 1.0);
+    float m2 = m * m;
+    return f0 + (1.0 - f0) * m2 * m2 * m;
+}
+
+float schlick_g(float r, float v) { return v / (r - r * v + v); }
+
+float schlick_z(float r, float t) {
+    float d = 1.0 + r * t * t - t * t;
+    return r / (d * d);
+}
+
+float schlick_a(float p, float w) { return sqrt(p / (p * p - p * p * w * w + w * w)); }
+
+// Returns (top-layer reflectance, lower-layer weight) so the caller multiplies by albedo.
+vec2 schlick_two_layer(vec3 n, vec3 t, vec3 v, vec3 l, float r, float p, float f0) {
+    float nv = max(dot(n, v), 1e-4);
+    float nl = max(dot(n, l), 1e-4);
+    vec3 h = normalize(v + l);
+    float nh = clamp(dot(n, h), 0.0, 1.0);
+    float hv = clamp(dot(h, v), 0.0, 1.0);
+    float a = 1.0;
+    if (p < 0.999) {
+        vec3 hp = h - n * nh;
+        float len = length(hp);
+        float w = len > 1e-5 ? dot(hp / len, t) : 1.0;
+        a = schlick_a(p, w);
+    }
+    float rr = max(r, 1e-3);
+    float gg = schlick_g(rr, nv) * schlick_g(rr, nl);
+    float top = schlick_fresnel(f0, hv)
+        * (gg * schlick_z(rr, nh) * a / (4.0 * PI * nv * nl) + (1.0 - gg) / PI);
+    float low = (1.0 - schlick_fresnel(f0, nv)) * (1.0 - schlick_fresnel(f0, nl)) / PI;
+    return vec2(top, low);
+}

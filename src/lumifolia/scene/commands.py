@@ -1,0 +1,142 @@
+"""``lumifolia scene ...``: info, stats (local environments + clustering), plot (error vs threshold)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from lumifolia.cli import add_json_flag, set_handler
+from lumifolia.errors import LumifoliaError
+
+
+def _load(spec: str | None):
+    from lumifolia.scene.default import resolve_scene
+    from lumifolia.scene.loader import load_scene
+
+    return load_scene(resolve_scene(spec))
+
+
+def _info(args: argparse.Namespace) -> dict:
+    from lumifolia.terrain import terrain_extent
+
+    s = _load(args.scene)
+    t = s.terrain
+    return {
+        "scene": s.name,
+        "source": s.source,
+        "instances": s.n_instances,
+        "species": {ps.name: {"instances": ps.count, "triangles": ps.model.n_triangles} for ps in s.species},
+        "terrain": None if t is None else {
+            "grid": list(t.heights.shape), "spacing_m": t.spacing, "extent_m": list(terrain_extent(t)),
+            "height_range_m": [float(t.heights.min()), float(t.heights.max())],
+        },
+        "sun": None if s.sky.sun is None else {"direction": s.sky.sun.direction,
+                                                "irradiance": s.sky.sun.irradiance},
+        "cameras": {n: {"eye": c.eye, "target": c.target, "fov_y_deg": c.fov_y_deg} for n, c in s.cameras.items()},
+    }
+
+
+def _stats(args: argparse.Namespace) -> dict:
+    from lumifolia.envlight import prepare_scene_lighting
+
+    s = _load(args.scene)
+    r = prepare_scene_lighting(s, order=args.order, threshold=args.threshold, n_dirs=args.directions,
+                               mode=args.geometry, progress=not args.json)
+    return r.stats
+
+
+def _plot(args: argparse.Namespace) -> dict:
+    import time
+
+    import numpy as np
+
+    from lumifolia.cache import atomic_path
+    from lumifolia.envlight.cluster import cluster_environments
+    from lumifolia.envlight.interpolate import interpolate_environments
+    from lumifolia.envlight.prepare import compute_local_environments, evaluate, instance_positions
+
+    s = _load(args.scene)
+    env, secs, _, _ = compute_local_environments(s, args.order, args.directions, args.geometry,
+                                                 progress=not args.json)
+    pos = instance_positions(s)
+    thresholds = sorted({float(t) for t in args.thresholds.split(",")}, reverse=True)
+    rows = []
+    for th in thresholds:
+        t0 = time.perf_counter()
+        cl = cluster_environments(pos, env, th)
+        rec = interpolate_environments(cl, pos)
+        rows.append({"threshold": th, "clusters": cl.n_clusters,
+                     "storage_ratio": cl.storage_bytes() / max(env.size * 4, 1), **evaluate(env, rec),
+                     "seconds_clustering": time.perf_counter() - t0})
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
+    th = np.array([r["threshold"] for r in rows])
+    ax.plot(th, [100 * r["irradiance_rel_error_mean"] for r in rows], "o-", label="mean irradiance error (%)")
+    ax.plot(th, [100 * r["sh_rel_error_mean"] for r in rows], "s--", label="mean SH L2 error (%)")
+    ax.set_xlabel("cluster error threshold")
+    ax.set_ylabel("error (%)")
+    ax2 = ax.twinx()
+    ax2.plot(th, [r["clusters"] for r in rows], "^-", color="tab:red", label="clusters")
+    ax2.set_ylabel("clusters", color="tab:red")
+    ax2.set_yscale("log")
+    ax.set_title(f"{s.name}: {len(pos)} instances")
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    out = Path(args.out)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, format=out.suffix.lstrip(".") or "png")
+    plt.close(fig)
+    return {"scene": s.name, "instances": len(pos), "out": out, "seconds_local_env": secs, "points": rows}
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scene", nargs="?", default=None, help="scene file or shipped scene name (default: meadow)")
+    p.add_argument("--order", type=int, default=5, help="SH order (default 5)")
+    p.add_argument("--directions", type=int, default=128, help="rays per instance (default 128)")
+    p.add_argument("--geometry", choices=["auto", "proxy", "full"], default="auto",
+                   help="neighbour geometry: crown proxies, full meshes, or auto (full if small)")
+    add_json_flag(p)
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from exc
+    if not v >= 0:
+        raise argparse.ArgumentTypeError("must be ≥ 0")
+    return v
+
+
+def register(subparsers) -> None:
+    from lumifolia.envlight.prepare import DEFAULT_THRESHOLD
+
+    scene = subparsers.add_parser("scene", help="scene files: info, local-environment statistics, plots")
+    sub = scene.add_subparsers(dest="scene_command", metavar="SUBCOMMAND")
+
+    info = sub.add_parser("info", help="what a scene holds")
+    info.add_argument("scene", nargs="?", default=None)
+    add_json_flag(info)
+    set_handler(info, _info)
+
+    stats = sub.add_parser("stats", help="local environments + clustering: counts, errors, timings")
+    _common(stats)
+    stats.add_argument("--threshold", type=_positive, default=DEFAULT_THRESHOLD,
+                       help=f"cluster error threshold (default {DEFAULT_THRESHOLD})")
+    set_handler(stats, _stats)
+
+    plot = sub.add_parser("plot", help="plot error and cluster count against the threshold")
+    _common(plot)
+    plot.add_argument("--out", required=True, help="image file to write (.png)")
+    plot.add_argument("--thresholds", default="0.2,0.1,0.05,0.03,0.02,0.01,0.005",
+                      help="comma-separated thresholds")
+    set_handler(plot, _plot)
+
+    def _no_sub(args: argparse.Namespace) -> None:
+        raise LumifoliaError("lumifolia scene: give a subcommand (info, stats, plot)")
+
+    set_handler(scene, _no_sub)

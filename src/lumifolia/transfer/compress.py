@@ -1,0 +1,95 @@
+"""Transfer compression: float16 storage and clustered PCA (Sloan, Hall, Hart & Snyder 2003).
+
+Per vertex side the renderer needs the vector x = [shadowed (n²), interreflected (n²·3)].
+
+- float16: halves storage; the error is round-off relative to each coefficient (≈ 5e-4).
+- CPCA: vectors are clustered (k-means), and within each cluster approximated by the
+  cluster mean plus M principal components: x ≈ μ_k + Σ_m w_m b_km. Storage per vertex
+  side is M weights and a cluster label instead of n²·4 floats; the shading is still a
+  dot product per cluster (the renderer can pre-multiply μ_k and b_km with the
+  environment once per cluster — Sloan et al.'s point). One refinement pass reassigns
+  each vector to the cluster that reconstructs it best, then refits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lumifolia.transfer.types import Transfer
+
+
+def transfer_vectors(t: Transfer) -> np.ndarray:
+    """(V·2, n² + 3n²) float32: per vertex side, shadowed then interreflected (coefficient-major)."""
+    v, _, n2 = t.shadowed.shape
+    return np.concatenate([t.shadowed.reshape(v * 2, n2), t.interreflected.reshape(v * 2, n2 * 3)],
+                          axis=1).astype(np.float32)
+
+
+def from_vectors(x: np.ndarray, like: Transfer) -> Transfer:
+    v, _, n2 = like.shadowed.shape
+    return Transfer(
+        order=like.order, shadowed=x[:, :n2].reshape(v, 2, n2).astype(np.float32),
+        interreflected=x[:, n2:].reshape(v, 2, n2, 3).astype(np.float32),
+        part_offsets=like.part_offsets, settings=dict(like.settings), input_hash=like.input_hash,
+    )
+
+
+def to_float16(t: Transfer) -> Transfer:
+    """The transfer as it comes back from float16 storage."""
+    return from_vectors(transfer_vectors(t).astype(np.float16).astype(np.float32), t)
+
+
+@dataclass
+class CPCA:
+    labels: np.ndarray  # (N,) int32
+    means: np.ndarray  # (K, D) float32
+    basis: np.ndarray  # (K, M, D) float32, orthonormal rows per cluster
+    weights: np.ndarray  # (N, M) float32
+
+    def reconstruct(self) -> np.ndarray:
+        return self.means[self.labels] + np.einsum("nm,nmd->nd", self.weights, self.basis[self.labels])
+
+    def floats(self) -> int:
+        """Stored numbers (weights + labels + per-cluster tables)."""
+        return self.weights.size + self.labels.size + self.means.size + self.basis.size
+
+
+def _fit_clusters(x: np.ndarray, labels: np.ndarray, k: int, m: int):
+    d = x.shape[1]
+    means = np.zeros((k, d), np.float32)
+    basis = np.zeros((k, m, d), np.float32)
+    for c in range(k):
+        xc = x[labels == c]
+        if xc.shape[0] == 0:
+            continue
+        means[c] = xc.mean(axis=0)
+        _, _, vt = np.linalg.svd(xc - means[c], full_matrices=False)
+        basis[c, : min(m, vt.shape[0])] = vt[:m]
+    return means, basis
+
+
+def cpca_fit(x: np.ndarray, clusters: int = 64, components: int = 8, seed: int = 0,
+             refine: int = 1) -> CPCA:
+    """Clustered PCA of row vectors x (N, D)."""
+    from scipy.cluster.vq import kmeans2
+
+    x = np.asarray(x, np.float32)
+    k = int(min(clusters, x.shape[0]))
+    _, labels = kmeans2(x.astype(np.float64), k, minit="++", seed=seed, iter=10)
+    means, basis = _fit_clusters(x, labels, k, components)
+    for _ in range(int(refine)):
+        best = np.full(x.shape[0], np.inf)
+        new = labels.copy()
+        for c in range(k):
+            r = x - means[c]
+            w = r @ basis[c].T
+            err = np.einsum("nd,nd->n", r, r) - np.einsum("nm,nm->n", w, w)
+            better = err < best
+            best[better] = err[better]
+            new[better] = c
+        labels = new
+        means, basis = _fit_clusters(x, labels, k, components)
+    weights = np.einsum("nd,nmd->nm", x - means[labels], basis[labels])
+    return CPCA(labels.astype(np.int32), means, basis, weights.astype(np.float32))

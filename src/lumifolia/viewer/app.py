@@ -1,0 +1,207 @@
+"""The interactive viewer window (moderngl-window, glfw backend by default).
+
+The window only translates its key codes into ViewerState key names, passes mouse
+drags to the StrollerCamera and shows what LodRenderer draws (tone-mapped on the GPU,
+text overlay on top). ``step()`` is one frame, so tests and benchmarks can drive the
+window without its event loop.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+
+from lumifolia.errors import LumifoliaError
+from lumifolia.lod.renderer import FrameFlags, FrameStats, LodRenderer, auto_exposure
+from lumifolia.lod.select import LodSettings
+from lumifolia.scene.types import Camera, Scene
+from lumifolia.viewer.camera import StrollerCamera
+from lumifolia.viewer.overlay import Overlay
+from lumifolia.viewer.state import KEYMAP, ViewerState, help_lines
+
+_KEY_ALIASES = {f"NUMBER_{i}": str(i) for i in range(10)}
+
+
+def default_view(scene: Scene) -> Camera:
+    """The scene's first camera, or one standing south of the plants looking north."""
+    if scene.cameras:
+        return next(iter(scene.cameras.values()))
+    return Camera(
+        "auto", eye=np.array([0.0, 1.7, 15.0]), target=np.array([0.0, 2.0, 0.0]), eye_height=1.7
+    )
+
+
+class ViewerApp:
+    def __init__(
+        self,
+        scene: Scene,
+        width: int = 1280,
+        height: int = 976,
+        backend: str = "glfw",
+        lod: LodSettings | None = None,
+        out_dir: str | Path = ".",
+        visible: bool = True,
+        shadow_distance: float = 120.0,
+        prt: bool = True,
+    ):
+        import moderngl_window
+
+        try:
+            cls = moderngl_window.get_local_window_cls(backend)
+            self.window = cls(
+                title=f"lumifolia — {scene.name}",
+                size=(width, height),
+                gl_version=(3, 3),
+                vsync=False,
+                resizable=True,
+                visible=visible,
+            )
+        except Exception as exc:  # noqa: BLE001 - no display / no GL: a user-facing error
+            raise LumifoliaError(
+                f"cannot open a {backend} window ({exc}); is DISPLAY set (e.g. Xvfb)?"
+            ) from exc
+        self.window.exit_key = None  # Escape goes through the key map (quit)
+        self.ctx = self.window.ctx
+        self.scene = scene
+        self.lod = lod or LodSettings()
+        self.out_dir = Path(out_dir)
+        self.renderer = LodRenderer(
+            self.ctx, scene, shadow_distance=shadow_distance, progress=True, prt=prt
+        )
+        self.camera = StrollerCamera.from_camera(default_view(scene), scene.terrain)
+        self.state = ViewerState()
+        keys = self.window.keys
+        self.key_names: dict[int, str] = {}
+        for name in dir(keys):
+            if name.isupper() and not name.startswith("ACTION"):
+                code = getattr(keys, name)
+                if isinstance(code, int):
+                    self.key_names[code] = _KEY_ALIASES.get(name, name)
+        self.window.key_event_func = self.on_key
+        self.window.mouse_drag_event_func = self.on_drag
+        self.overlay = Overlay(self.ctx, self.window.buffer_size)
+        self.frame_ms: deque[float] = deque(maxlen=60)
+        self.exposure: float | None = None
+        self.frames = 0
+        self.last_stats: FrameStats | None = None
+        self.screenshots: list[Path] = []
+        self._last = time.perf_counter()
+        self._overlay_t = 0.0
+
+    # ---------------------------------------------------------------- input
+    def on_key(self, key, action, modifiers) -> None:
+        name = self.key_names.get(key, str(key))
+        keys = self.window.keys
+        if action == keys.ACTION_PRESS:
+            self.state.press(name, self.camera)
+        elif action == keys.ACTION_RELEASE:
+            self.state.release(name)
+
+    def on_drag(self, x: int, y: int, dx: int, dy: int) -> None:
+        self.camera.look(dx, dy)
+
+    def send_key(self, name: str, action: str = "press") -> None:
+        """Synthesise a key event through the window's own glfw callback (tests, scripts)."""
+        code = getattr(self.window.keys, {v: k for k, v in _KEY_ALIASES.items()}.get(name, name))
+        act = (
+            self.window.keys.ACTION_PRESS if action == "press" else self.window.keys.ACTION_RELEASE
+        )
+        cb = getattr(self.window, "glfw_key_event_callback", None)
+        if cb is not None:
+            cb(getattr(self.window, "_window", None), code, 0, act, 0)
+        else:
+            self.on_key(code, act, None)
+
+    # ---------------------------------------------------------------- frames
+    def step(self, dt: float | None = None) -> FrameStats:
+        now = time.perf_counter()
+        dt = now - self._last if dt is None else dt
+        self._last = now
+        dt = min(dt, 0.25)
+        self.state.turn(self.camera, dt)
+        self.camera.move(dt, self.state.moves, self.scene.terrain)
+        w, h = self.window.buffer_size
+        self.overlay.resize((w, h))
+        t0 = time.perf_counter()
+        lod = LodSettings(
+            self.lod.thresholds_px,
+            self.lod.band,
+            self.lod.quality * self.state.lod_quality,
+            self.lod.min_px,
+        )
+        stats = self.renderer.render(
+            self.camera.to_camera(), w, h, FrameFlags.from_dict(self.state.render_flags), lod
+        )
+        if self.exposure is None or self.frames % 30 == 0:
+            hdr = self.renderer.read_hdr()[::8, ::8]
+            self.exposure = auto_exposure(hdr)
+        self._overlay(stats)
+        self.renderer.display(
+            self.window.fbo,
+            self.exposure,
+            self.overlay.tex if (self.state.show_overlay or self.state.show_help) else None,
+        )
+        if self.state.screenshot_requested:
+            self.state.screenshot_requested = False
+            self.screenshot()
+        self.ctx.finish()
+        self.frame_ms.append((time.perf_counter() - t0) * 1000.0)
+        self.window.swap_buffers()
+        self.frames += 1
+        self.last_stats = stats
+        if self.state.quit_requested:
+            self.window.close()
+        return stats
+
+    def _overlay(self, stats: FrameStats) -> None:
+        lines: list[str] = []
+        if self.state.show_overlay:
+            ms = float(np.median(self.frame_ms)) if self.frame_ms else 0.0
+            f = self.state.render_flags
+            lines += [
+                f"{ms:6.1f} ms/frame  ({1000.0 / ms if ms > 0 else 0:5.1f} fps)   H: help",
+                f"plants: full {stats.per_level[0]}  simplified {stats.per_level[1]}  impostor "
+                f"{stats.per_level[2]}  (visible {stats.visible} of {stats.total}, shadow casters "
+                f"{stats.shadow_casters})",
+                f"{'baseline' if self.state.baseline else 'full'} lighting  shadows {int(f['shadows'])} "
+                f"PRT {int(f['prt'])} transl. {int(f['translucency'])} nmaps {int(f['normal_maps'])}  "
+                f"{'fly' if self.camera.fly else 'walk'} {self.camera.speed:.1f} m/s  "
+                f"LOD quality {self.state.lod_quality:.2f}",
+            ]
+        if self.state.show_help:
+            lines += [""] + help_lines()
+        self.overlay.update(lines)
+
+    def screenshot(self, stem: str | None = None) -> tuple[Path, Path]:
+        """PNG of what the window shows and EXR of the linear HDR frame, written atomically."""
+        from PIL import Image
+
+        from lumifolia.cache import atomic_path
+        from lumifolia.render.image_io import write_exr
+
+        stem = stem or time.strftime("lumifolia-%Y%m%d-%H%M%S") + f"-{self.frames:05d}"
+        png, exr = self.out_dir / f"{stem}.png", self.out_dir / f"{stem}.exr"
+        w, h = self.window.fbo.size
+        rgb = np.frombuffer(self.window.fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
+        with atomic_path(png) as tmp:
+            Image.fromarray(np.ascontiguousarray(rgb), "RGB").save(tmp, format="PNG")
+        write_exr(exr, self.renderer.read_hdr())
+        self.screenshots += [png, exr]
+        return png, exr
+
+    def run(self, max_frames: int | None = None) -> int:
+        while not self.window.is_closing and (max_frames is None or self.frames < max_frames):
+            self.step()
+        return self.frames
+
+    def close(self) -> None:
+        self.overlay.release()
+        self.renderer.release()
+        self.window.destroy()
+
+
+def keymap_names() -> list[str]:
+    return list(KEYMAP)

@@ -1,0 +1,213 @@
+"""``lumifolia bench``: frame times of three cases in one run (measured, never asserted).
+
+- "1 plant" and "100 plants": full quality through the renderer (lumifolia.render
+  FrameRenderer, mode full: PRT, Schlick, translucency, normal maps, cascaded shadows);
+- "100k scene": the shipped 100,000-plant scene through the LOD renderer.
+
+Each case renders 2 warm-up frames, then ``frames`` timed frames along a short camera
+path (so nothing is trivially reused); a frame's time is wall clock from the start of
+the draw to ``ctx.finish()`` (the GPU is done). Median and 95th percentile are reported.
+"""
+
+from __future__ import annotations
+
+import resource
+import sys
+import time
+
+import numpy as np
+
+from lumifolia.lod.renderer import LodRenderer
+from lumifolia.lod.select import LodSettings
+from lumifolia.scene.types import Camera, PlacedSpecies, Scene
+
+
+def _stats(ms: list[float]) -> tuple[float, float]:
+    a = np.asarray(ms, np.float64)
+    return float(np.median(a)), float(np.percentile(a, 95))
+
+
+def _rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _grid_transforms(n: int, spacing: float) -> np.ndarray:
+    k = int(np.ceil(np.sqrt(n)))
+    i = np.arange(n)
+    m = np.tile(np.eye(4, dtype=np.float32), (n, 1, 1))
+    a = (i * 2.399963) % (2 * np.pi)  # golden-angle yaw so copies differ
+    m[:, 0, 0], m[:, 0, 2], m[:, 2, 0], m[:, 2, 2] = np.cos(a), np.sin(a), -np.sin(a), np.cos(a)
+    m[:, 0, 3] = (i % k - (k - 1) / 2) * spacing
+    m[:, 2, 3] = (i // k - (k - 1) / 2) * spacing
+    return m
+
+
+def _small_scene(model, sky, n: int) -> tuple[Scene, float]:
+    lo, hi = model.bounds
+    r = float(np.linalg.norm(hi - lo)) / 2
+    spacing = 1.6 * r
+    sc = Scene(
+        f"bench_{n}", sky, None, [PlacedSpecies("plant", model, _grid_transforms(n, spacing))], {}
+    )
+    return sc, r
+
+
+def _path_small(n: int, r: float, height: float, frames: int) -> list[Camera]:
+    extent = r * (1.0 if n == 1 else 1.6 * np.sqrt(n) / 2 + 1.0)
+    cams = []
+    for k in range(frames):
+        a = np.radians(35.0 + 10.0 * k / max(frames - 1, 1))  # a slow 10° orbit
+        eye = np.array([np.sin(a), 0.0, np.cos(a)]) * extent * 2.2 + np.array(
+            [0, height * 0.8 + extent * 0.5, 0]
+        )
+        cams.append(
+            Camera("bench", eye=eye, target=np.array([0.0, height * 0.45, 0.0]), fov_y_deg=50.0)
+        )
+    return cams
+
+
+def _time(render_one, cams: list[Camera], ctx) -> list[float]:
+    for c in cams[:2]:
+        render_one(c)
+    ctx.finish()
+    out = []
+    for c in cams[2:]:
+        t = time.perf_counter()
+        render_one(c)
+        ctx.finish()
+        out.append((time.perf_counter() - t) * 1000.0)
+    return out
+
+
+def run_bench(
+    width: int = 1280,
+    height: int = 976,
+    frames: int = 20,
+    plant: str = "broadleaf",
+    scene: str = "forest_100k",
+    cases: list[str] | None = None,
+    envlight: bool = True,
+    prt: bool = True,
+) -> dict:
+    from lumifolia.render import create_context
+
+    cases = cases or ["1", "100", "100k"]
+    ctx = create_context()
+    result: dict = {
+        "width": width,
+        "height": height,
+        "frames": frames,
+        "gl_renderer": ctx.info.get("GL_RENDERER", "?"),
+        "cases": [],
+        "memory": {},
+    }
+    small = [c for c in cases if c in ("1", "100")]
+    if small:
+        from lumifolia.plants import load_plant
+        from lumifolia.sky import default_sky_path, load_skylight
+
+        model = load_plant(plant)
+        sky = load_skylight(default_sky_path())
+        for c in small:
+            n = int(c)
+            sc, r = _small_scene(model, sky, n)
+            cams = _path_small(n, r, float(model.bounds[1][1]), frames + 2)
+            name = f"{n} plant{'s' if n > 1 else ''}, full quality"
+            try:
+                from lumifolia.render import FrameRenderer, RenderSettings
+
+                fr = FrameRenderer(ctx)
+                # Full quality frame; the PRT precompute at draft sample counts (same shader
+                # cost per frame, minutes less of ray casting before the first frame).
+                settings = RenderSettings.draft(mode="full", shadow_map_size=2048, msaa=4)
+                print(f"bench: {name} (precomputing PRT if not cached)", file=sys.stderr)
+                tr = None if prt else {"plant": None}
+                fr.prepare(sc, settings, tr)
+
+                def draw(cam, fr=fr, sc=sc, settings=settings, tr=tr):
+                    fr.draw(sc, cam, width, height, settings, tr)
+
+                ms = _time(draw, cams, ctx)
+                fr.release()
+                mode = "render:full" + ("" if prt else " (no PRT)")
+            except ImportError:
+                lr = LodRenderer(ctx, sc, prt=prt)
+                full = LodSettings(quality=1e6)
+
+                def draw(cam, lr=lr, full=full):
+                    lr.render(cam, width, height, lod=full)
+
+                ms = _time(draw, cams, ctx)
+                lr.release()
+                mode = "lod:level0"
+            med, p95 = _stats(ms)
+            result["cases"].append(
+                {
+                    "name": name,
+                    "plants": n,
+                    "median_ms": med,
+                    "p95_ms": p95,
+                    "mode": mode,
+                    "rss_mb": _rss_mb(),
+                }
+            )
+            print(f"bench: {name}: median {med:.1f} ms, p95 {p95:.1f} ms", file=sys.stderr)
+    if "100k" in cases:
+        from lumifolia.viewer.camera import StrollerCamera
+        from lumifolia.viewer.scenes import load_view_scene
+
+        t = time.perf_counter()
+        print(f"bench: loading {scene}", file=sys.stderr)
+        big = load_view_scene(scene, envlight=envlight)
+        load_s = time.perf_counter() - t
+        t = time.perf_counter()
+        lr = LodRenderer(ctx, big, progress=True, prt=prt)
+        build_s = time.perf_counter() - t
+        cam0 = (
+            next(iter(big.cameras.values()))
+            if big.cameras
+            else Camera("c", eye=np.zeros(3), target=np.array([0.0, 0.0, -1.0]), eye_height=1.7)
+        )
+        walker = StrollerCamera.from_camera(cam0, big.terrain)
+        walker.fly = False
+        cams = []
+        for _ in range(frames + 2):
+            cams.append(walker.to_camera())
+            walker.move(
+                1.0, {"forward"}, big.terrain
+            )  # 1 m per frame (walking pace at 2 m/s: 2 fps)
+            walker.look(4.0, 0.0)
+        stats = []
+
+        def one(cam):
+            stats.append(lr.render(cam, width, height))
+
+        ms = _time(one, cams, ctx)
+        med, p95 = _stats(ms)
+        last = stats[-1]
+        cpu = float(np.median([s.cpu_ms for s in stats[2:]]))
+        result["cases"].append(
+            {
+                "name": f"{big.n_instances // 1000}k scene, LOD",
+                "plants": big.n_instances,
+                "median_ms": med,
+                "p95_ms": p95,
+                "mode": "lod",
+                "rss_mb": _rss_mb(),
+                "per_level": last.per_level,
+                "visible": last.visible,
+                "shadow_casters": last.shadow_casters,
+                "triangles": last.triangles,
+                "cpu_submit_ms": cpu,
+                "load_s": load_s,
+                "build_s": build_s,
+                "gpu_mb": lr.gpu_bytes() / 2**20,
+            }
+        )
+        print(
+            f"bench: 100k: median {med:.1f} ms, p95 {p95:.1f} ms, levels {last.per_level}",
+            file=sys.stderr,
+        )
+        lr.release()
+    result["memory"] = {"peak_rss_mb": _rss_mb()}
+    return result

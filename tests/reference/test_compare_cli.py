@@ -1,0 +1,63 @@
+"""The compare command end to end on the tiny scene (real renderer, real Mitsuba)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from lumifolia.cli import main
+
+KEYS = [
+    "flip_full",
+    "flip_baseline",
+    "relmse_full",
+    "relmse_baseline",
+    "leaf_luminance_ratio_full",
+    "flip_hdr_full",
+    "ssim_full",
+    "bark_luminance_ratio_full",
+    "ground_luminance_ratio_full",
+]
+
+
+def test_compare_tiny_writes_files_and_json(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    rc = main(
+        [
+            "compare",
+            "tiny",
+            "--spp",
+            "16",
+            "--spp-per-pass",
+            "8",
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--out-dir",
+            str(out),
+            "--json",
+        ]
+    )
+    assert rc == 0
+    r = json.loads(capsys.readouterr().out)
+    for k in KEYS:
+        assert isinstance(r[k], float) and math.isfinite(r[k]), k
+    assert 0.0 <= r["flip_full"] <= 1.0 and r["relmse_full"] >= 0.0
+    # the same light on the same leaves: our full model within a factor 1.5 of the reference
+    assert 0.67 < r["leaf_luminance_ratio_full"] < 1.5
+    assert 0.8 < r["ground_luminance_ratio_full"] < 1.25
+    for name in ("reference", "full", "baseline", "figure", "flip_full", "flip_baseline", "json"):
+        assert (out / r["files"][name].split("/")[-1]).stat().st_size > 0
+    assert r["seconds"]["reference"] > 0 and r["spp"] == 16
+
+
+def test_compare_bad_scene_file_exits_2(tmp_path, capsys):
+    bad = tmp_path / "broken.toml"
+    bad.write_text("this is [ not toml")
+    assert main(["compare", str(bad), "--spp", "1", "--out-dir", str(tmp_path / "o")]) == 2
+    assert "broken.toml" in capsys.readouterr().err
+
+
+def test_compare_refuses_bad_numbers(tmp_path, capsys):
+    assert main(["compare", "tiny", "--spp", "0", "--out-dir", str(tmp_path)]) == 2

@@ -1,0 +1,54 @@
+"""Reference renders: exported scene loads, region mask, resumable passes from the cache."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lumifolia.reference import scenes
+from lumifolia.reference.mitsuba_export import REGION_CODES, export_scene
+from lumifolia.reference.pathtrace import render_reference
+from lumifolia.reference.regions import region_mask
+
+
+def test_exported_scene_loads_with_instances_and_regions(mi):
+    scene = scenes.build("tiny")
+    xf = np.repeat(np.eye(4, dtype=np.float32)[None], 3, 0)
+    xf[:, 0, 3] = [-0.6, 0.0, 0.6]
+    scene.species[0].world_from_object = xf
+    d = export_scene(scene, None, 48, 36, spp=4)
+    assert sum(1 for k in d if "_inst" in k) == 3 and d["sun"]["type"] == "directional"
+    np.testing.assert_allclose(d["sun"]["direction"], -scene.sky.sun.direction, atol=1e-12)
+    mscene = mi.load_dict(d)
+    assert len(mscene.shapes()) == 1 + 3  # terrain + three instances
+    mask = region_mask(mscene)
+    counts = {k: int((mask == v).sum()) for k, v in REGION_CODES.items()}
+    assert counts["sky"] > 0 and counts["ground"] > 0 and counts["leaf"] > 20 and counts["bark"] > 5
+    assert counts["other"] == 0
+    # the three plants are side by side: leaf pixels in the left, middle and right thirds
+    cols = np.nonzero(mask == REGION_CODES["leaf"])[1]
+    assert cols.min() < 16 and cols.max() >= 32 and ((cols >= 16) & (cols < 32)).any()
+
+
+def test_interrupted_reference_resumes_from_the_cache(mi, tmp_path):
+    scene = scenes.build("tiny")
+    kw = dict(width=24, height=18, spp=32, spp_per_pass=8, progress=False)
+    first = render_reference(scene, cache_dir=tmp_path / "a", max_passes=2, **kw)
+    assert first.spp == 16 and first.cached_spp == 0 and first.path.exists()
+    resumed = render_reference(scene, cache_dir=tmp_path / "a", **kw)
+    assert resumed.cached_spp == 16 and resumed.spp == 32
+    again = render_reference(scene, cache_dir=tmp_path / "a", **kw)
+    assert again.cached_spp == 32
+    straight = render_reference(scene, cache_dir=tmp_path / "b", **kw)
+    # the same seeds per pass: resuming gives the uninterrupted image (up to the EXR's float32 mean)
+    np.testing.assert_allclose(resumed.image, straight.image, rtol=1e-5, atol=1e-6)
+    assert np.all(np.isfinite(straight.image)) and straight.image.mean() > 0.05
+
+
+def test_changed_scene_gets_a_new_cache_entry(mi, tmp_path):
+    scene = scenes.build("tiny")
+    kw = dict(width=16, height=12, spp=8, spp_per_pass=8, progress=False, cache_dir=tmp_path)
+    a = render_reference(scene, **kw)
+    scene.sky.sun = None
+    b = render_reference(scene, **kw)
+    assert a.key != b.key and b.cached_spp == 0
+    assert b.image.mean() < a.image.mean()  # without the sun it is darker

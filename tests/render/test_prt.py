@@ -1,0 +1,122 @@
+"""PRT indirect term against analytic irradiance."""
+
+from __future__ import annotations
+
+import numpy as np
+from render_standins import (
+    constant_sky,
+    look_camera,
+    quad_part,
+    single_model_scene,
+    sky_from_function,
+    unoccluded_transfer,
+)
+
+from lumifolia import sh
+from lumifolia.materials import Material, SchlickParams
+from lumifolia.plants.model import PlantModel
+from lumifolia.render.settings import RenderSettings
+
+INDIRECT_ONLY = RenderSettings(msaa=1, sky=False, shadows=False)
+
+
+def _plane(albedo):
+    mat = Material(
+        name="grey",
+        kind="other",
+        base_color=np.asarray(albedo, np.float32),
+        schlick=SchlickParams(roughness=0.5, f0=0.04),
+    )
+    return PlantModel(name="plane", parts=[quad_part(mat, normal=(0, 0, 1), size=2.0)])
+
+
+def test_plane_under_constant_sky_reflects_albedo_times_radiance(renderer):
+    """Constant sky L, no sun: E = πL on an open plane, so the diffuse radiance out is ρL.
+
+    Tolerance 0.5 %: the only approximations are float32 SH and the RGBA32F target.
+    """
+    albedo = np.array([0.2, 0.5, 0.8])
+    radiance = np.array([1.5, 1.0, 0.5])
+    model = _plane(albedo)
+    scene = single_model_scene(model, constant_sky(radiance), look_camera((0, 0, 4), (0, 0, 0)))
+    hdr = renderer.render(
+        scene,
+        scene.cameras["main"],
+        64,
+        48,
+        INDIRECT_ONLY,
+        {model.name: unoccluded_transfer(model)},
+    )
+    centre = hdr[18:30, 26:38].reshape(-1, 3)
+    np.testing.assert_allclose(centre.mean(axis=0), albedo * radiance, rtol=5e-3)
+    assert centre.std(axis=0).max() < 1e-4  # flat: no per-pixel noise in the PRT term
+
+
+def test_rotated_instance_under_gradient_sky_matches_sh_irradiance(renderer):
+    """A non-constant sky (brighter towards +x and up), a plane instance turned 90° about y:
+
+    the shader's rotated-environment dot product must equal sh.irradiance at the world normal.
+    """
+    order = 5
+    sky = sky_from_function(
+        lambda d: (1.0 + 0.8 * d[..., 0:1] + 0.5 * d[..., 1:2]) * np.array([1.0, 0.9, 0.8]),
+        order=order,
+    )
+    albedo = np.array([0.5, 0.5, 0.5])
+    model = _plane(albedo)  # object-frame normal +z
+    rot = np.eye(4, dtype=np.float32)
+    c, s = np.cos(np.pi / 2), np.sin(np.pi / 2)
+    rot[:3, :3] = [[c, 0, s], [0, 1, 0], [-s, 0, c]]  # +z → +x
+    world_n = rot[:3, :3] @ np.array([0.0, 0.0, 1.0])
+    scene = single_model_scene(
+        model, sky, look_camera(4 * world_n, (0, 0, 0)), transforms=rot[None]
+    )
+    hdr = renderer.render(
+        scene,
+        scene.cameras["main"],
+        64,
+        48,
+        INDIRECT_ONLY,
+        {model.name: unoccluded_transfer(model, order)},
+    )
+    expected = albedo / np.pi * sh.irradiance(sky.sh, world_n[None])[0]
+    got = hdr[18:30, 26:38].reshape(-1, 3).mean(axis=0)
+    np.testing.assert_allclose(got, expected, rtol=5e-3)
+    # and it differs clearly from the unrotated plane's value (so the test can fail)
+    unrotated = albedo / np.pi * sh.irradiance(sky.sh, np.array([[0.0, 0.0, 1.0]]))[0]
+    assert np.abs(unrotated - expected).max() > 0.05
+
+
+def test_model_without_transfer_falls_back_to_unshadowed_irradiance(renderer):
+    albedo = np.array([0.3, 0.3, 0.3])
+    model = _plane(albedo)
+    sky = sky_from_function(lambda d: 1.0 + 0.5 * d[..., 2:3] * np.ones(3))
+    scene = single_model_scene(model, sky, look_camera((0, 0, 4), (0, 0, 0)))
+    hdr = renderer.render(scene, scene.cameras["main"], 64, 48, INDIRECT_ONLY, {model.name: None})
+    expected = albedo / np.pi * sh.irradiance(sky.sh, np.array([[0.0, 0.0, 1.0]]))[0]
+    np.testing.assert_allclose(hdr[18:30, 26:38].reshape(-1, 3).mean(axis=0), expected, rtol=5e-3)
+
+
+def test_shadowed_and_interreflected_terms_use_residual_and_total_environments(renderer):
+    """Transfer with a zero shadowed part and a constant interreflected part: only the sun's
+    SH (residual + sun) lights it, so the sun's SH reaches the interreflected term and the
+    residual alone the shadowed term."""
+    from render_standins import make_sun
+
+    order = 3
+    model = _plane((1.0, 1.0, 1.0))
+    base = unoccluded_transfer(model, order)
+    v = model.n_vertices
+    sun = make_sun((0, 1, 0), irradiance=(2.0, 2.0, 2.0))
+    sky = constant_sky((0.0, 0.0, 0.0), sun=sun, order=order)
+    ir = np.zeros((v, 2, order * order, 3), np.float32)
+    ir[:, :, 0, :] = 1.0  # picks L_00 of the total environment
+    tr = type(base)(
+        order=order, shadowed=base.shadowed, interreflected=ir, part_offsets=base.part_offsets
+    )
+    scene = single_model_scene(model, sky, look_camera((0, 0, 4), (0, 0, 0)))
+    settings = INDIRECT_ONLY.with_(mode="full")
+    hdr = renderer.render(scene, scene.cameras["main"], 64, 48, settings, {model.name: tr})
+    # direct sun grazes the plane (n·l = 0): all light is indirect = Y00 · E_sun / π
+    expected = sh.eval_basis(np.array([[0.0, 1.0, 0.0]]), 1)[0, 0] * 2.0 / np.pi
+    np.testing.assert_allclose(hdr[18:30, 26:38].reshape(-1, 3).mean(axis=0), expected, rtol=5e-3)
