@@ -52,24 +52,49 @@ def bench_main(interpolation: str = "stochastic", keep: Path | None = None) -> d
     model = _load()
     load0 = os.getloadavg()[0]
     cpu0 = time.process_time()
-    run = run_transfer(model, order=5, samples=1024, bounces=2, use_cache=False, progress=True,
-                       measure_raw=True, interpolation=interpolation)
+    run = run_transfer(
+        model,
+        order=5,
+        samples=1024,
+        bounces=2,
+        use_cache=False,
+        progress=True,
+        measure_raw=True,
+        interpolation=interpolation,
+    )
     cpu = time.process_time() - cpu0
     if keep is not None:
         save_transfer(keep, run.transfer)
     rate = run.rays / run.seconds
     calls = (run.rays + run.alpha_recasts) / run.seconds
     return {
-        "plant": f"broadleaf (leaf_density={LEAF_DENSITY})", "vertices": model.n_vertices, "triangles": model.n_triangles,
-        "order": 5, "samples": 1024, "bounces": 2, "interpolation": interpolation,
-        "seconds": run.seconds, "cpu_seconds": cpu, "rays": run.rays,
-        "alpha_recasts": run.alpha_recasts, "hits": run.hits,
-        "rays_per_second": rate, "embree_calls_per_second": calls,
+        "plant": f"broadleaf (leaf_density={LEAF_DENSITY})",
+        "vertices": model.n_vertices,
+        "triangles": model.n_triangles,
+        "order": 5,
+        "samples": 1024,
+        "bounces": 2,
+        "interpolation": interpolation,
+        "seconds": run.seconds,
+        "cpu_seconds": cpu,
+        "rays": run.rays,
+        "alpha_recasts": run.alpha_recasts,
+        "hits": run.hits,
+        "rays_per_second": rate,
+        "embree_calls_per_second": calls,
         "raw_embree_rays_per_second": run.raw_rays_per_second,
         "ratio_primary": rate / run.raw_rays_per_second,
         "ratio_with_recasts": calls / run.raw_rays_per_second,
-        "timings": run.timings, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-        "load_average_start": load0, "load_average_end": os.getloadavg()[0],
+        "cpu_seconds_run": run.cpu_seconds,
+        "raw_embree_rays_per_cpu_second": run.raw_rays_per_cpu_second,
+        "cpu_ratio_primary": run.rays / run.cpu_seconds / run.raw_rays_per_cpu_second,
+        "cpu_ratio_with_recasts": (run.rays + run.alpha_recasts)
+        / run.cpu_seconds
+        / run.raw_rays_per_cpu_second,
+        "timings": run.timings,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "load_average_start": load0,
+        "load_average_end": os.getloadavg()[0],
     }
 
 
@@ -88,32 +113,52 @@ def bench_orders(max_order: int = 8, blocks: int = 8, block: int = 256) -> dict:
     mesh = flatten(_load())
     base = fibonacci_sphere(1024)
     ctx = C._Context(
-        mesh=mesh, caster=caster_for_mesh(mesh), order=max_order, samples=1024, seed=0,
-        interpolation="stochastic", base=base.astype(np.float32),
+        mesh=mesh,
+        caster=caster_for_mesh(mesh),
+        order=max_order,
+        samples=1024,
+        seed=0,
+        interpolation="stochastic",
+        base=base.astype(np.float32),
         ybase=sh.eval_basis(base, max_order).astype(np.float32),
-        rotations=random_rotations(mesh.n_vertices, 0), eps=C.OFFSET_FRACTION * mesh.scale,
+        rotations=random_rotations(mesh.n_vertices, 0),
+        eps=C.OFFSET_FRACTION * mesh.scale,
     )
     starts = np.linspace(0, mesh.n_vertices - block, blocks).astype(int)
     t = np.concatenate([C._trace_chunk(ctx, a, a + block)["shadowed"] for a in starts])
-    sides = np.concatenate([np.ones(len(starts) * block, bool)[:, None],
-                            np.repeat(mesh.two_sided[np.concatenate([np.arange(a, a + block)
-                                                                     for a in starts])][:, None], 1, 1)],
-                           axis=1)
+    sides = np.concatenate(
+        [
+            np.ones(len(starts) * block, bool)[:, None],
+            np.repeat(
+                mesh.two_sided[np.concatenate([np.arange(a, a + block) for a in starts])][:, None],
+                1,
+                1,
+            ),
+        ],
+        axis=1,
+    )
     lum = np.array([0.2126, 0.7152, 0.0722])
     out: dict = {"vertices": int(len(starts) * block), "skies": {}}
-    for name in ("kloofendal_48d_partly_cloudy_puresky_1k.hdr", "rustig_koppie_puresky_1k.hdr",
-                 "quarry_01_1k.hdr"):
+    for name in (
+        "kloofendal_48d_partly_cloudy_puresky_1k.hdr",
+        "rustig_koppie_puresky_1k.hdr",
+        "quarry_01_1k.hdr",
+    ):
         res, sun = _sky(name, max_order)
         rows = {}
         for label, light in (("residual sky", res), ("sky + sun", res + sun)):
             lum_l = light @ lum  # (n²,)
-            e = {n: np.einsum("vsj,j->vs", t[:, :, : n * n], lum_l[: n * n])[sides] for n in range(3, 9)}
+            e = {
+                n: np.einsum("vsj,j->vs", t[:, :, : n * n], lum_l[: n * n])[sides]
+                for n in range(3, 9)
+            }
             mean = np.mean(np.abs(e[max_order]))
             rows[label] = {
                 str(n): {
                     "rel_rms_vs_8": float(np.sqrt(np.mean((e[n] - e[8]) ** 2)) / mean),
                     "rel_rms_vs_6": float(np.sqrt(np.mean((e[n] - e[6]) ** 2)) / mean),
-                } for n in range(3, 8)
+                }
+                for n in range(3, 8)
             }
         out["skies"][name] = rows
     out["floats_per_vertex"] = {str(n): 8 * n * n for n in range(3, 9)}
@@ -132,8 +177,9 @@ def bench_compression(path: Path) -> dict:
     two[:, 1] = np.abs(t.shadowed[:, 1]).sum(axis=1) > 0
 
     def irr(tr):
-        e = np.einsum("vsj,jc->vsc", tr.shadowed, res) + np.einsum("vsjc,jc->vsc", tr.interreflected,
-                                                                   res + sun)
+        e = np.einsum("vsj,jc->vsc", tr.shadowed, res) + np.einsum(
+            "vsjc,jc->vsc", tr.interreflected, res + sun
+        )
         return (e @ lum)[two]
 
     ref = irr(t)
@@ -141,16 +187,18 @@ def bench_compression(path: Path) -> dict:
     x = transfer_vectors(t)
     out = {"order": t.order, "floats_per_vertex": int(x.shape[1] * 2), "methods": {}}
     f16 = irr(to_float16(t))
-    out["methods"]["float16"] = {"rel_rms": float(np.sqrt(np.mean((f16 - ref) ** 2)) / mean),
-                                 "bytes_ratio": 0.5}
+    out["methods"]["float16"] = {
+        "rel_rms": float(np.sqrt(np.mean((f16 - ref) ** 2)) / mean),
+        "bytes_ratio": 0.5,
+    }
     keep = two.reshape(-1)
-    for k, m in ((64, 4), (64, 8), (256, 8), (256, 16)):
+    for k, m, refine in ((64, 4, 1), (64, 8, 1), (256, 8, 0), (256, 16, 0)):
         t0 = time.perf_counter()
-        c = cpca_fit(x[keep], clusters=k, components=m)
+        c = cpca_fit(x[keep], clusters=k, components=m, refine=refine)
         xr = x.copy()
         xr[keep] = c.reconstruct()
         e = irr(from_vectors(xr, t))
-        out["methods"][f"cpca K={k} M={m}"] = {
+        out["methods"][f"cpca K={k} M={m} refine={refine}"] = {
             "rel_rms": float(np.sqrt(np.mean((e - ref) ** 2)) / mean),
             "bytes_ratio": float(c.floats() / x[keep].size),
             "fit_seconds": time.perf_counter() - t0,
@@ -160,7 +208,9 @@ def bench_compression(path: Path) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("part", nargs="?", default="all", choices=("main", "orders", "compression", "all"))
+    ap.add_argument(
+        "part", nargs="?", default="all", choices=("main", "orders", "compression", "all")
+    )
     ap.add_argument("--interpolation", default="stochastic")
     ap.add_argument("--keep", default=str(Path(os.environ.get("TMPDIR", "/tmp")) / "bench_prt.npz"))
     ap.add_argument("--out", default=None)

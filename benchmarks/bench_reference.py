@@ -27,10 +27,15 @@ def bench(name: str, width: int, height: int, spp: int, spp_per_pass: int) -> di
 
     variant = ensure_variant()
     t = time.perf_counter()
-    try:
-        scene = load_compare_scene(None if name == "default" else name)
-    except Exception:  # noqa: BLE001 - the default scene may not exist yet
-        scene = load_compare_scene("front-tree")
+    if name == "default":
+        try:
+            from lumifolia.scene import default_scene
+
+            scene = default_scene()
+        except ImportError:  # the default scene does not exist yet
+            scene = load_compare_scene("front-tree")
+    else:
+        scene = load_compare_scene(name)
     t_scene = time.perf_counter() - t
     t = time.perf_counter()
     mscene = mi.load_dict(export_scene(scene, None, width, height, spp_per_pass))

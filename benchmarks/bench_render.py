@@ -61,6 +61,7 @@ def main() -> None:
     ap.add_argument("--height", type=int, default=976)
     ap.add_argument("--species", default="broadleaf")
     ap.add_argument("--trees", type=int, default=100)
+    ap.add_argument("--frames-many", type=int, default=2, help="timed frames, many trees")
     args = ap.parse_args()
 
     model = build_species(args.species)

@@ -48,8 +48,12 @@ def read_heightmap(
         raise InputFileError(path, "heightmap file not found")
     suffix = path.suffix.lower()
     if suffix in (".tif", ".tiff"):
+        import logging
+
         import tifffile
 
+        # tifffile logs a warning for GDAL_NODATA values outside float32 (this DEM's -3.4e38)
+        logging.getLogger("tifffile").setLevel(logging.ERROR)
         try:
             with tifffile.TiffFile(path) as tif:
                 page = tif.pages[0]
@@ -58,7 +62,9 @@ def read_heightmap(
                 if spacing is None and MODEL_PIXEL_SCALE_TAG in tags:
                     sx, sy = tags[MODEL_PIXEL_SCALE_TAG].value[:2]
                     if abs(sx - sy) > 1e-6 * max(abs(sx), 1.0):
-                        raise InputFileError(path, f"non-square pixels ({sx} × {sy}) are not supported")
+                        raise InputFileError(
+                            path, f"non-square pixels ({sx} × {sy}) are not supported"
+                        )
                     spacing = float(sx)
                 nodata = None
                 if GDAL_NODATA_TAG in tags:
@@ -90,20 +96,35 @@ def read_heightmap(
         peak = 65535.0 if arr.dtype == np.uint16 or arr.max() > 255 else 255.0
         heights = arr.astype(np.float64) / peak * height_scale
     else:
-        raise InputFileError(path, f"unsupported heightmap format {suffix!r} (use .tif or a 16-bit .png)")
+        raise InputFileError(
+            path, f"unsupported heightmap format {suffix!r} (use .tif or a 16-bit .png)"
+        )
     if heights.ndim != 2:
-        raise InputFileError(path, f"heightmap must be a single-band grid, got shape {heights.shape}")
+        raise InputFileError(
+            path, f"heightmap must be a single-band grid, got shape {heights.shape}"
+        )
     if window is not None:
         r0, c0, nr, nc = (int(v) for v in window)
-        if r0 < 0 or c0 < 0 or nr < 2 or nc < 2 or r0 + nr > heights.shape[0] or c0 + nc > heights.shape[1]:
-            raise InputFileError(path, f"window {list(window)} does not fit the {heights.shape} grid")
+        if (
+            r0 < 0
+            or c0 < 0
+            or nr < 2
+            or nc < 2
+            or r0 + nr > heights.shape[0]
+            or c0 + nc > heights.shape[1]
+        ):
+            raise InputFileError(
+                path, f"window {list(window)} does not fit the {heights.shape} grid"
+            )
         heights = heights[r0 : r0 + nr, c0 : c0 + nc]
     if heights.shape[0] < 2 or heights.shape[1] < 2:
         raise InputFileError(path, f"heightmap too small ({heights.shape})")
     bad = ~np.isfinite(heights)
     if bad.any():
         r, c = np.argwhere(bad)[0]
-        raise InputFileError(path, f"{int(bad.sum())} no-data/NaN height cells (first at row {r}, col {c})")
+        raise InputFileError(
+            path, f"{int(bad.sum())} no-data/NaN height cells (first at row {r}, col {c})"
+        )
     spacing = 1.0 if spacing is None else float(spacing)
     if not (spacing > 0 and np.isfinite(spacing)):
         raise InputFileError(path, f"invalid pixel spacing {spacing}")
@@ -118,7 +139,7 @@ def procedural_heights(
     octaves: int = 4,
     seed: int = 0,
 ) -> np.ndarray:
-    """Seeded fBm of smooth value noise: gentle hills. Returns a (n, n) grid, n = size/spacing + 1."""
+    """Seeded fBm of smooth value noise (gentle hills): an (n, n) grid, n = size/spacing + 1."""
     n = int(round(size / spacing)) + 1
     rng = np.random.default_rng(seed)
     coords = np.arange(n) * spacing
@@ -156,7 +177,7 @@ def grid_normals(heights: np.ndarray, spacing: float) -> np.ndarray:
 
 
 def derived_albedo(heights: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """Albedo from slope and height: grass → soil (slope 20–35°) → rock (> 40°), plus rock on the highest 10 %."""
+    """Albedo from slope and height: grass → soil (20–35°) → rock (> 40°); rock on the top 10 %."""
     slope = np.degrees(np.arccos(np.clip(normals[:, 1], -1, 1)))
     h = heights.reshape(-1).astype(np.float64)
     span = max(float(h.max() - h.min()), 1e-6)
@@ -220,9 +241,12 @@ def terrain_from_heights(
     b = idx[:-1, 1:].ravel()
     c = idx[1:, :-1].ravel()
     d = idx[1:, 1:].ravel()
-    # Seen from +y with x right and z down the screen, (a, c, b) turns counter-clockwise → normal +y.
+    # Seen from +y (x right, z down the screen) (a, c, b) turns counter-clockwise: normal +y.
     faces = np.concatenate([np.stack([a, c, b], 1), np.stack([b, c, d], 1)]).astype(np.int32)
-    uvs = np.stack([(xx - ox) / max((cols - 1) * spacing, 1e-9), (zz - oz) / max((rows - 1) * spacing, 1e-9)], -1)
+    uvs = np.stack(
+        [(xx - ox) / max((cols - 1) * spacing, 1e-9), (zz - oz) / max((rows - 1) * spacing, 1e-9)],
+        -1,
+    )
     uvs = uvs.reshape(-1, 2).astype(np.float32)
     if color_map is not None:
         cm = np.asarray(color_map, np.float32)
@@ -256,25 +280,37 @@ def load_terrain(
     zero_base: bool = True,
 ) -> Terrain:
     """Heightmap file (+ optional colour image) → Terrain (see :func:`read_heightmap`)."""
-    heights, spacing = read_heightmap(path, window=window, spacing=spacing, height_scale=height_scale)
+    heights, spacing = read_heightmap(
+        path, window=window, spacing=spacing, height_scale=height_scale
+    )
     colors = read_color_map(color_map) if color_map is not None else None
     offset = -float(heights.min()) * vertical_exaggeration if zero_base else None
     return terrain_from_heights(
-        heights, spacing, origin=origin, color_map=colors,
-        vertical_exaggeration=vertical_exaggeration, height_offset=offset,
+        heights,
+        spacing,
+        origin=origin,
+        color_map=colors,
+        vertical_exaggeration=vertical_exaggeration,
+        height_offset=offset,
     )
 
 
 def procedural_terrain(
-    size: float = 400.0, spacing: float = 2.0, amplitude: float = 6.0,
-    feature_size: float = 120.0, octaves: int = 4, seed: int = 0,
+    size: float = 400.0,
+    spacing: float = 2.0,
+    amplitude: float = 6.0,
+    feature_size: float = 120.0,
+    octaves: int = 4,
+    seed: int = 0,
 ) -> Terrain:
     """Gentle seeded fBm hills centred on the origin (the default meadow's ground)."""
     h = procedural_heights(size, spacing, amplitude, feature_size, octaves, seed)
     return terrain_from_heights(h, spacing)
 
 
-def flat_terrain(size: float = 100.0, spacing: float = 10.0, albedo: float | np.ndarray = 0.2) -> Terrain:
+def flat_terrain(
+    size: float = 100.0, spacing: float = 10.0, albedo: float | np.ndarray = 0.2
+) -> Terrain:
     """A flat square at y = 0 with uniform albedo (tests, analytic cases)."""
     n = int(round(size / spacing)) + 1
     t = terrain_from_heights(np.zeros((n, n), np.float32), spacing)
@@ -286,8 +322,12 @@ def slope_degrees(terrain: Terrain, x: np.ndarray, z: np.ndarray) -> np.ndarray:
     """Terrain slope (degrees from horizontal) at world (x, z), from the grid gradient."""
     dz, dx = np.gradient(terrain.heights.astype(np.float64), terrain.spacing)
     rows, cols = terrain.heights.shape
-    c = np.clip(np.round((np.asarray(x) - terrain.origin[0]) / terrain.spacing).astype(int), 0, cols - 1)
-    r = np.clip(np.round((np.asarray(z) - terrain.origin[1]) / terrain.spacing).astype(int), 0, rows - 1)
+    c = np.clip(
+        np.round((np.asarray(x) - terrain.origin[0]) / terrain.spacing).astype(int), 0, cols - 1
+    )
+    r = np.clip(
+        np.round((np.asarray(z) - terrain.origin[1]) / terrain.spacing).astype(int), 0, rows - 1
+    )
     g = np.hypot(dx[r, c], dz[r, c])
     return np.degrees(np.arctan(g))
 

@@ -12,8 +12,15 @@ from lumifolia.scene.types import Camera, PlacedSpecies, Scene
 from lumifolia.terrain import flat_terrain
 
 
-def leaf_ball(radius: float = 1.0, center_y: float = 1.5, n_leaves: int = 300, leaf: float = 0.25,
-              seed: int = 0, albedo: float = 0.3, name: str = "ball") -> PlantModel:
+def leaf_ball(
+    radius: float = 1.0,
+    center_y: float = 1.5,
+    n_leaves: int = 300,
+    leaf: float = 0.25,
+    seed: int = 0,
+    albedo: float = 0.3,
+    name: str = "ball",
+) -> PlantModel:
     """Random leaf quads filling a sphere (a crown), plus nothing else."""
     rng = np.random.default_rng(seed)
     c = rng.standard_normal((n_leaves, 3))
@@ -25,27 +32,52 @@ def leaf_ball(radius: float = 1.0, center_y: float = 1.5, n_leaves: int = 300, l
     t /= np.linalg.norm(t, axis=1, keepdims=True)
     b = np.cross(n, t)
     h = leaf / 2
-    corners = np.stack([c - h * t - h * b, c + h * t - h * b, c + h * t + h * b, c - h * t + h * b], 1)
+    corners = np.stack(
+        [c - h * t - h * b, c + h * t - h * b, c + h * t + h * b, c - h * t + h * b], 1
+    )
     pos = corners.reshape(-1, 3).astype(np.float32)
     nrm = np.repeat(n, 4, axis=0).astype(np.float32)
     base = 4 * np.arange(n_leaves)[:, None]
     faces = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]]).astype(np.int32)
-    tang = np.concatenate([np.repeat(t, 4, axis=0), np.ones((4 * n_leaves, 1))], 1).astype(np.float32)
+    tang = np.concatenate([np.repeat(t, 4, axis=0), np.ones((4 * n_leaves, 1))], 1).astype(
+        np.float32
+    )
     uvs = np.tile([[0, 0], [1, 0], [1, 1], [0, 1]], (n_leaves, 1)).astype(np.float32)
-    mat = Material(name="leaf", kind="leaf", base_color=np.array([albedo] * 3, np.float32), double_sided=True,
-                   translucency_color=np.array([1, 1, 1], np.float32), translucency=0.0)
+    mat = Material(
+        name="leaf",
+        kind="leaf",
+        base_color=np.array([albedo] * 3, np.float32),
+        double_sided=True,
+        translucency_color=np.array([1, 1, 1], np.float32),
+        translucency=0.0,
+    )
     return PlantModel(name=name, parts=[MeshPart(mat, pos, nrm, tang, uvs, faces)])
 
 
-def flat_scene(xz: np.ndarray, model: PlantModel | None = None, radiance: float = 1.0, ground_albedo: float = 0.3,
-               size: float = 400.0, spacing: float = 20.0, sun=None, order: int = 5) -> Scene:
+def flat_scene(
+    xz: np.ndarray,
+    model: PlantModel | None = None,
+    radiance: float = 1.0,
+    ground_albedo: float = 0.3,
+    size: float = 400.0,
+    spacing: float = 20.0,
+    sun=None,
+    order: int = 5,
+) -> Scene:
     model = model or leaf_ball()
     xz = np.asarray(xz, float).reshape(-1, 2)
     terrain = flat_terrain(size, spacing, ground_albedo)
-    m = instance_transforms(xz[:, 0], np.zeros(len(xz)), xz[:, 1], np.zeros(len(xz)), np.ones(len(xz)))
+    m = instance_transforms(
+        xz[:, 0], np.zeros(len(xz)), xz[:, 1], np.zeros(len(xz)), np.ones(len(xz))
+    )
     cam = Camera("main", eye=np.array([0, 1.7, 20.0]), target=np.array([0, 1.5, 0.0]))
-    return Scene(name="test", sky=uniform_sky(radiance, order, sun), terrain=terrain,
-                 species=[PlacedSpecies("ball", model, m)], cameras={"main": cam})
+    return Scene(
+        name="test",
+        sky=uniform_sky(radiance, order, sun),
+        terrain=terrain,
+        species=[PlacedSpecies("ball", model, m)],
+        cameras={"main": cam},
+    )
 
 
 def model_loader(spec: dict) -> PlantModel:

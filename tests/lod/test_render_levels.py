@@ -62,8 +62,13 @@ def test_impostor_bake_covers_the_silhouette_and_is_cached(gl_ctx, tmp_path):
 @pytest.fixture(scope="module")
 def one_tree(gl_ctx):
     clear = sky("rustig_koppie_puresky_1k.hdr")  # a strong sun: direct terms matter
-    r = LodRenderer(gl_ctx, scene_with(np.zeros((1, 3)), skylight=clear, terrain=False), impostor_px=96,
-                    shadow_map_size=512, prt=False)
+    r = LodRenderer(
+        gl_ctx,
+        scene_with(np.zeros((1, 3)), skylight=clear, terrain=False),
+        impostor_px=96,
+        shadow_map_size=512,
+        prt=False,
+    )
     yield r
     r.release()
 
@@ -92,14 +97,18 @@ def test_levels_agree_in_brightness_and_coverage(one_tree):
 
 
 def test_lod_colours_and_counts(one_tree):
-    st = one_tree.render(_cam(14.0), W, H, FrameFlags(lod_colors=True, sky=False), LodSettings((400.0, 40.0)))
+    st = one_tree.render(
+        _cam(14.0), W, H, FrameFlags(lod_colors=True, sky=False), LodSettings((400.0, 40.0))
+    )
     assert st.per_level == [0, 1, 0] and st.visible == 1
     img = one_tree.read_hdr()
     plant = img[img.sum(axis=2) > 0]
     # Level 1 tint is yellow: red ≈ green ≫ blue.
     assert plant[:, 2].mean() < 0.4 * plant[:, 0].mean()
     # Behind the camera: culled, nothing drawn.
-    st = one_tree.render(Camera("c", eye=np.array([0.0, 4, 14]), target=np.array([0.0, 4, 30])), W, H)
+    st = one_tree.render(
+        Camera("c", eye=np.array([0.0, 4, 14]), target=np.array([0.0, 4, 30])), W, H
+    )
     assert st.visible == 0 and sum(st.per_level) == 0
 
 
@@ -118,3 +127,35 @@ def test_translucency_and_shadows_change_the_plant(one_tree, level):
     lit, _ = _plant_mean(one_tree, front, lod, FrameFlags(sky=False))
     no_sh, _ = _plant_mean(one_tree, front, lod, FrameFlags(sky=False, shadows=False))
     assert no_sh.sum() > lit.sum() * 1.05
+
+
+def test_level0_uses_prt_self_occlusion(gl_ctx, one_tree):
+    # Level 0 with the renderer's PRT (transfer stage, draft samples) vs unshadowed SH
+    # irradiance: leaves inside a crown see less sky, so the plant is darker — but not black.
+    from lumifolia.render.settings import RenderSettings
+
+    # Under the partly cloudy sky (weak sun) indirect light dominates.
+    sc = scene_with(np.zeros((1, 3)), terrain=False)
+    r = LodRenderer(
+        gl_ctx,
+        sc,
+        impostor_px=64,
+        shadow_map_size=512,
+        prt=True,
+        prt_settings=RenderSettings.draft(prt_samples=64),
+    )
+    plain = LodRenderer(gl_ctx, sc, impostor_px=64, shadow_map_size=512, prt=False)
+    try:
+        assert r.species[0].prt is not None
+        cam = _cam(14.0)
+        with_prt, _ = _plant_mean(r, cam, forced(0))
+        without, _ = _plant_mean(plain, cam, forced(0))
+        lum = np.array([0.2126, 0.7152, 0.0722])
+        ratio = (with_prt @ lum) / (without @ lum)
+        assert 0.4 < ratio < 0.95, ratio
+        # The PRT toggle (viewer key 2) falls back to flat ambient light.
+        flat, _ = _plant_mean(r, cam, forced(0), FrameFlags(sky=False, prt=False))
+        assert abs(flat @ lum / (with_prt @ lum) - 1) > 0.02
+    finally:
+        r.release()
+        plain.release()

@@ -52,3 +52,20 @@ def test_changed_scene_gets_a_new_cache_entry(mi, tmp_path):
     b = render_reference(scene, **kw)
     assert a.key != b.key and b.cached_spp == 0
     assert b.image.mean() < a.image.mean()  # without the sun it is darker
+
+
+def test_bad_scene_data_is_refused_with_a_clear_error(mi):
+    import pytest
+
+    from lumifolia.errors import LumifoliaError
+
+    scene = scenes.build("tiny")
+    scene.sky.residual[3, 4, 1] = np.nan
+    with pytest.raises(LumifoliaError, match="sky residual"):
+        export_scene(scene, None, 16, 12, spp=1)
+    scene = scenes.build("tiny")
+    scene.species[0].model.parts[1].faces[0, 0] = 10_000
+    with pytest.raises(LumifoliaError, match="face indices"):
+        export_scene(scene, None, 16, 12, spp=1)
+    with pytest.raises(LumifoliaError, match="no camera 'nope'"):
+        export_scene(scene, "nope", 16, 12, spp=1)

@@ -62,11 +62,28 @@ def test_ground_under_opaque_canopy_matches_predicted_ratio(renderer):
         renderer, model, {model.name: None}, points, unocc.with_(shadows=False)
     )
     np.testing.assert_allclose(no_sh[0], open_pred, rtol=0.01)
-    # with the terrain's sky-visibility transfer (lumifolia.envlight) the roof also hides part of
-    # the sky: darker than the unoccluded prediction, but the roof (2 m × 2 m, 2 m up) covers well
-    # under half of the cosine-weighted sky there
+
+
+def _roof():
+    roof = Material(name="roof", kind="bark", base_color=np.array([0.3, 0.3, 0.3], np.float32))
+    part = quad_part(roof, centre=(0, 2.0, 0), normal=(0, 1, 0), tangent=(1, 0, 0), size=2.0)
+    return PlantModel(name="roof", parts=[part])
+
+
+def test_terrain_prt_darkens_ground_under_roof(renderer):
+    """With the terrain's sky-visibility transfer (lumifolia.envlight.terrain_transfer) the roof
+    also hides part of the sky: darker than the unoccluded prediction, but a 2 m × 2 m roof 2 m up
+    covers well under half of the cosine-weighted sky there."""
+    model = _roof()
+    shift = 2.0 / np.tan(np.radians(55))
+    points = [(0.0, 0.0, shift), (3.5, 0.0, 3.0)]
+    open_pred, shadow_pred = _predicted()
     occ, _ = _ground_values(
-        renderer, model, {model.name: None}, points, unocc.with_(terrain_prt=True)
+        renderer,
+        model,
+        {model.name: None},
+        points,
+        RenderSettings(msaa=1, sky=False, terrain_prt=True),
     )
     assert 0.5 * shadow_pred < occ[0].mean() < 0.97 * shadow_pred
     np.testing.assert_allclose(occ[1], open_pred, rtol=0.02)

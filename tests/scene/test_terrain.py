@@ -26,14 +26,18 @@ def test_dem_has_25m_pixels_and_real_heights(shared_data):
 
 
 def test_dem_window_and_exaggeration(shared_data):
-    t = load_terrain(shared_data / "terrain" / "dem_hd.tif", window=(100, 200, 40, 60), zero_base=False)
+    t = load_terrain(
+        shared_data / "terrain" / "dem_hd.tif", window=(100, 200, 40, 60), zero_base=False
+    )
     h, _ = read_heightmap(shared_data / "terrain" / "dem_hd.tif")
     assert t.heights.shape == (40, 60)
     assert np.allclose(t.heights, h[100:140, 200:260])
     # mesh spacing = real pixel size: neighbouring vertices 25 m apart in x and z
     p = t.positions.reshape(40, 60, 3)
     assert np.allclose(p[0, 1, 0] - p[0, 0, 0], 25.0) and np.allclose(p[1, 0, 2] - p[0, 0, 2], 25.0)
-    t2 = load_terrain(shared_data / "terrain" / "dem_hd.tif", window=(100, 200, 40, 60), vertical_exaggeration=2.0)
+    t2 = load_terrain(
+        shared_data / "terrain" / "dem_hd.tif", window=(100, 200, 40, 60), vertical_exaggeration=2.0
+    )
     assert np.ptp(t2.heights) == pytest.approx(2.0 * np.ptp(t.heights), rel=1e-5)
     assert t2.heights.min() == pytest.approx(0.0, abs=1e-4)  # zero_base: lowest point at y = 0
 
@@ -71,7 +75,9 @@ def test_procedural_terrain_gentle_and_seeded():
     assert np.abs(a.heights).max() == pytest.approx(5.0, rel=1e-5)
     assert np.degrees(np.arccos(a.normals[:, 1])).max() < 25.0  # gentle hills
     assert np.allclose(np.linalg.norm(a.normals, axis=1), 1.0, atol=1e-5)
-    assert a.height_at(np.array([0.0]), np.array([0.0]))[0] == pytest.approx(a.heights[50, 50], abs=1e-5)
+    assert a.height_at(np.array([0.0]), np.array([0.0]))[0] == pytest.approx(
+        a.heights[50, 50], abs=1e-5
+    )
     assert np.isnan(a.height_at(np.array([500.0]), np.array([0.0]))[0])
 
 

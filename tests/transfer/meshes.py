@@ -20,7 +20,7 @@ def part(positions, faces, normals, material: Material, uvs=None) -> MeshPart:
 
 
 def quad(center, half: float, normal: str, material: Material, grid: int = 1) -> MeshPart:
-    """Square of side 2·half in the plane ⟂ to the axis named by normal ('+y', '-y', ...), grid×grid cells."""
+    """Square of side 2·half ⟂ to the axis named by normal ('+y', '-y', ...), grid×grid cells."""
     sign = 1.0 if normal[0] == "+" else -1.0
     axis = "xyz".index(normal[1])
     a, b = [k for k in range(3) if k != axis]
@@ -32,7 +32,9 @@ def quad(center, half: float, normal: str, material: Material, grid: int = 1) ->
     uv = np.stack([(uu.reshape(-1) + half) / (2 * half), (vv.reshape(-1) + half) / (2 * half)], 1)
     idx = np.arange((grid + 1) ** 2).reshape(grid + 1, grid + 1)
     q0, q1, q2, q3 = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
-    f = np.concatenate([np.stack([q0, q1, q2], -1).reshape(-1, 3), np.stack([q0, q2, q3], -1).reshape(-1, 3)])
+    f = np.concatenate(
+        [np.stack([q0, q1, q2], -1).reshape(-1, 3), np.stack([q0, q2, q3], -1).reshape(-1, 3)]
+    )
     n = np.zeros(3)
     n[axis] = sign
     # Wind the triangles so the geometric normal agrees with the normal.
@@ -66,7 +68,12 @@ def bark(albedo=0.5, name="bark") -> Material:
 
 def leaf(albedo=0.3, transmittance=0.0, name="leaf", texture=None) -> Material:
     return Material(
-        name=name, kind="leaf", base_color=np.full(3, albedo, np.float32), double_sided=True,
-        translucency_color=np.ones(3, np.float32), translucency=float(transmittance),
-        color_texture=texture, alpha_mode="MASK" if texture is not None else "OPAQUE",
+        name=name,
+        kind="leaf",
+        base_color=np.full(3, albedo, np.float32),
+        double_sided=True,
+        translucency_color=np.ones(3, np.float32),
+        translucency=float(transmittance),
+        color_texture=texture,
+        alpha_mode="MASK" if texture is not None else "OPAQUE",
     )

@@ -1,4 +1,4 @@
-"""Analytic cases of the PRT precompute: open plane, closed box, closed sphere, leaf transmission, alpha."""
+"""Analytic PRT cases: open plane, closed box, closed sphere, leaf transmission, alpha."""
 
 from __future__ import annotations
 
@@ -99,7 +99,9 @@ def test_leaf_lit_from_behind_sends_its_transmission(rho, tau):
     t = _run(m, order=4, samples=16384, bounces=1)
     f = view_factor_square(1.0, 1.0)
     top, bottom = t.shadowed[:4, 0].mean(axis=0), t.shadowed[:4, 1].mean(axis=0)
-    expect = f * (lf.mean_albedo[None, :] * top[:, None] + lf.transmittance[None, :] * bottom[:, None])
+    expect = f * (
+        lf.mean_albedo[None, :] * top[:, None] + lf.transmittance[None, :] * bottom[:, None]
+    )
     got = t.interreflected[4:, 0]  # the receiver's side facing the leaf
     for v in range(4):
         np.testing.assert_allclose(got[v], expect, atol=4e-3 * max(rho + tau, 1e-3))
@@ -126,10 +128,18 @@ def _occluded_receiver(texture):
 
 def test_alpha_cutouts_pass_light():
     open_ = _run(_occluded_receiver(None), order=4, samples=4096, bounces=0)
-    clear = _run(_occluded_receiver(_alpha_texture(np.zeros((8, 8), np.float32))), order=4,
-                 samples=4096, bounces=0)
-    solid = _run(_occluded_receiver(_alpha_texture(np.ones((8, 8), np.float32))), order=4,
-                 samples=4096, bounces=0)
+    clear = _run(
+        _occluded_receiver(_alpha_texture(np.zeros((8, 8), np.float32))),
+        order=4,
+        samples=4096,
+        bounces=0,
+    )
+    solid = _run(
+        _occluded_receiver(_alpha_texture(np.ones((8, 8), np.float32))),
+        order=4,
+        samples=4096,
+        bounces=0,
+    )
     half = np.ones((16, 16), np.float32)
     half[:, :8] = 0.0  # u < 0.5 cut out
     halfcut = _run(_occluded_receiver(_alpha_texture(half)), order=4, samples=4096, bounces=0)

@@ -1,4 +1,4 @@
-"""Cache: bit-identical reload, recompute on changed inputs, resume after an interruption, bad files."""
+"""Cache: bit-identical reload, recompute on changed inputs, resume after Ctrl-C, bad files."""
 
 from __future__ import annotations
 
@@ -11,10 +11,13 @@ from lumifolia.transfer import compute, load_transfer, run_transfer, save_transf
 
 
 def _scene(albedo=0.5):
-    return model([
-        quad((0.0, 0.0, 0.0), 1.0, "+y", bark(albedo), grid=3),
-        quad((0.0, 0.6, 0.0), 0.6, "+y", leaf(0.3, 0.2), grid=2),
-    ], name="cache test")
+    return model(
+        [
+            quad((0.0, 0.0, 0.0), 1.0, "+y", bark(albedo), grid=3),
+            quad((0.0, 0.6, 0.0), 0.6, "+y", leaf(0.3, 0.2), grid=2),
+        ],
+        name="cache test",
+    )
 
 
 def test_cached_result_reloads_bit_identical_and_recomputes_on_change(tmp_path):
@@ -47,7 +50,9 @@ def test_same_seed_same_result_other_seed_close():
     a = run_transfer(_scene(), seed=0, **kw).transfer
     b = run_transfer(_scene(), seed=0, **kw).transfer
     c = run_transfer(_scene(), seed=7, **kw).transfer
-    assert np.array_equal(a.shadowed, b.shadowed) and np.array_equal(a.interreflected, b.interreflected)
+    assert np.array_equal(a.shadowed, b.shadowed) and np.array_equal(
+        a.interreflected, b.interreflected
+    )
     assert not np.array_equal(a.shadowed, c.shadowed)
     np.testing.assert_allclose(a.shadowed, c.shadowed, atol=0.03)
     # Thread count and chunking do not change the numbers beyond float round-off.
@@ -57,8 +62,15 @@ def test_same_seed_same_result_other_seed_close():
 
 
 def test_interrupted_run_resumes_from_finished_chunks(tmp_path, monkeypatch):
-    kw = dict(order=4, samples=256, bounces=2, cache_dir=tmp_path, progress=False, threads=1,
-              chunk_vertices=4)
+    kw = dict(
+        order=4,
+        samples=256,
+        bounces=2,
+        cache_dir=tmp_path,
+        progress=False,
+        threads=1,
+        chunk_vertices=4,
+    )
     reference = run_transfer(_scene(), **{**kw, "use_cache": False}).transfer
     n_chunks = -(-_scene().n_vertices // 4)
     real = compute._trace_chunk
@@ -79,7 +91,9 @@ def test_interrupted_run_resumes_from_finished_chunks(tmp_path, monkeypatch):
     assert 2 <= kept < n_chunks
 
     calls.clear()
-    monkeypatch.setattr(compute, "_trace_chunk", lambda ctx, a, b: (calls.append(a), real(ctx, a, b))[1])
+    monkeypatch.setattr(
+        compute, "_trace_chunk", lambda ctx, a, b: (calls.append(a), real(ctx, a, b))[1]
+    )
     resumed = run_transfer(_scene(), **kw)
     assert resumed.resumed_chunks == kept and len(calls) == n_chunks - kept
     assert np.array_equal(resumed.transfer.shadowed, reference.shadowed)
@@ -88,7 +102,9 @@ def test_interrupted_run_resumes_from_finished_chunks(tmp_path, monkeypatch):
 
 
 def test_save_load_round_trip_and_bad_files(tmp_path):
-    t = run_transfer(_scene(), order=3, samples=64, bounces=1, use_cache=False, progress=False).transfer
+    t = run_transfer(
+        _scene(), order=3, samples=64, bounces=1, use_cache=False, progress=False
+    ).transfer
     path = tmp_path / "t.npz"
     save_transfer(path, t)
     back = load_transfer(path)
@@ -117,3 +133,20 @@ def test_bad_model_and_settings_raise_user_errors():
     m.parts[0].positions[0, 0] = np.inf
     with pytest.raises(LumifoliaError, match="NaN/Inf"):
         run_transfer(m, samples=64, use_cache=False, progress=False)
+
+
+def test_compression_float16_and_cpca_errors_are_small():
+    from lumifolia.transfer.compress import cpca_fit, from_vectors, to_float16, transfer_vectors
+
+    t = run_transfer(_scene(), order=4, samples=256, bounces=2, use_cache=False, progress=False)
+    t = t.transfer
+    half = to_float16(t)
+    rel = np.abs(half.shadowed - t.shadowed).max() / np.abs(t.shadowed).max()
+    assert 0 < rel < 1e-3  # float16 keeps ~3 significant digits
+    x = transfer_vectors(t)
+    assert np.array_equal(transfer_vectors(from_vectors(x, t)), x)
+    full = cpca_fit(x, clusters=4, components=x.shape[1], refine=1)  # lossless with all components
+    np.testing.assert_allclose(full.reconstruct(), x, atol=1e-4)
+    small = cpca_fit(x, clusters=4, components=2, refine=1)
+    err = np.linalg.norm(small.reconstruct() - x) / np.linalg.norm(x)
+    assert 0 < err < 0.5 and small.floats() < x.size

@@ -8,12 +8,32 @@ from lumifolia.cli import main
 
 
 def test_prt_json_report_and_cache(tmp_path, capsys):
-    args = ["prt", "grass", "--samples", "64", "--bounces", "1", "--order", "3",
-            "--cache-dir", str(tmp_path), "--no-progress", "--json"]
+    args = [
+        "prt",
+        "grass",
+        "--samples",
+        "64",
+        "--bounces",
+        "1",
+        "--order",
+        "3",
+        "--cache-dir",
+        str(tmp_path),
+        "--no-progress",
+        "--json",
+    ]
     assert main(args) == 0
     out = json.loads(capsys.readouterr().out)
-    for key in ("seconds", "vertices", "rays", "rays_per_second", "raw_embree_rays_per_second",
-                "cache", "order", "cached"):
+    for key in (
+        "seconds",
+        "vertices",
+        "rays",
+        "rays_per_second",
+        "raw_embree_rays_per_second",
+        "cache",
+        "order",
+        "cached",
+    ):
         assert key in out, key
     assert out["cached"] is False and out["order"] == 3
     assert out["rays"] >= out["vertices"] * 64 // 2  # each vertex traces at least a hemisphere

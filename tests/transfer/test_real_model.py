@@ -46,13 +46,18 @@ def _brute_force(tris, uvs_t, tex_alpha, cut, origin, normal, n_rays, rng, order
     t2 = np.cross(normal, t1)
     r1, r2 = rng.random(n_rays), rng.random(n_rays)
     rad, phi = np.sqrt(r1), 2 * np.pi * r2
-    d = (rad * np.cos(phi))[:, None] * t1 + (rad * np.sin(phi))[:, None] * t2 \
+    d = (
+        (rad * np.cos(phi))[:, None] * t1
+        + (rad * np.sin(phi))[:, None] * t2
         + np.sqrt(1 - r1)[:, None] * normal
+    )
+    d = d.astype(np.float32)
+    origin = origin.astype(np.float32)
     v0, e1, e2 = tris[:, 0], tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
     visible = np.empty(n_rays, bool)
     h, w = tex_alpha.shape
     for s in range(0, n_rays, 256):
-        dd = d[s:s + 256]
+        dd = d[s : s + 256]
         p = np.cross(dd[:, None, :], e2[None])  # (R, F, 3)
         det = np.einsum("fj,rfj->rf", e1, p)
         inv = 1.0 / np.where(np.abs(det) < 1e-12, np.inf, det)
@@ -64,14 +69,17 @@ def _brute_force(tris, uvs_t, tex_alpha, cut, origin, normal, n_rays, rng, order
         hit = (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (np.abs(det) >= 1e-12)
         # Alpha: a hit on a cut-out face whose texel is transparent does not count.
         ri, fi = np.nonzero(hit & cut[None])
-        uv = (1 - u[ri, fi] - v[ri, fi])[:, None] * uvs_t[fi, 0] + u[ri, fi][:, None] * uvs_t[fi, 1] \
+        uv = (
+            (1 - u[ri, fi] - v[ri, fi])[:, None] * uvs_t[fi, 0]
+            + u[ri, fi][:, None] * uvs_t[fi, 1]
             + v[ri, fi][:, None] * uvs_t[fi, 2]
+        )
         uv = uv - np.floor(uv)
         col = np.minimum((uv[:, 0] * w).astype(int), w - 1)
         row = np.minimum((uv[:, 1] * h).astype(int), h - 1)
         hit[ri[tex_alpha[row, col] < 0.5], fi[tex_alpha[row, col] < 0.5]] = False
-        visible[s:s + 256] = ~hit.any(axis=1)
-    y = sh.eval_basis(d, order) * visible[:, None]
+        visible[s : s + 256] = ~hit.any(axis=1)
+    y = sh.eval_basis(d.astype(np.float64), order) * visible[:, None]
     return np.pi * y.mean(axis=0), np.pi * y.std(axis=0) / np.sqrt(n_rays)
 
 
@@ -88,7 +96,7 @@ def test_transfer_matches_brute_force_on_real_birch(birch):
     cut = np.concatenate([np.full(p.n_triangles, p.material.kind == "leaf") for p in birch.parts])
     leaf_part = next(i for i, p in enumerate(birch.parts) if p.material.kind == "leaf")
     alpha = birch.parts[leaf_part].material.color_texture[..., 3]
-    tris, uvs_t = pos[faces], uv[faces]
+    tris, uvs_t = pos[faces].astype(np.float32), uv[faces]  # float32: half the brute-force time
     scale = np.linalg.norm(pos.max(0) - pos.min(0))
 
     rng = np.random.default_rng(42)
@@ -99,8 +107,9 @@ def test_transfer_matches_brute_force_on_real_birch(birch):
         sides = [0, 1] if vtx >= off[leaf_part] else [0]
         for s in sides:
             n = nrm[vtx] / np.linalg.norm(nrm[vtx]) * (1 if s == 0 else -1)
-            ref, se = _brute_force(tris, uvs_t, alpha, cut, pos[vtx] + 1e-4 * scale * n, n,
-                                   N_BRUTE, rng, order)
+            ref, se = _brute_force(
+                tris, uvs_t, alpha, cut, pos[vtx] + 1e-4 * scale * n, n, N_BRUTE, rng, order
+            )
             got = t.shadowed[vtx, s]
             # The brute force is the noisy side (random, 2048 rays); the stratified Fibonacci
             # estimate (~1024 directions a hemisphere) is much closer to the integral, so the band
@@ -115,3 +124,17 @@ def test_transfer_matches_brute_force_on_real_birch(birch):
     # Real occlusion happened (the test is not only open sky): the mean DC term is below
     # the unoccluded plane's π·Y00.
     assert np.mean(t.shadowed[picks, 0, 0]) < 0.95 * np.pi * 0.5 / np.sqrt(np.pi)
+
+
+def test_stochastic_and_barycentric_bounces_agree_on_real_birch(birch):
+    """Picking one corner with probability β is an unbiased estimate of the interpolation."""
+    kw = dict(order=3, samples=512, bounces=2, use_cache=False, progress=False)
+    a = run_transfer(birch, interpolation="stochastic", **kw).transfer
+    b = run_transfer(birch, interpolation="barycentric", **kw).transfer
+    assert np.array_equal(a.shadowed, b.shadowed)  # same rays
+    dc_a, dc_b = a.interreflected[:, :, 0], b.interreflected[:, :, 0]  # (V, 2, 3)
+    assert dc_b.mean() > 0.01 * a.shadowed[:, 0, 0].mean()  # bounce light is really there
+    assert abs(dc_a.mean() / dc_b.mean() - 1.0) < 0.01
+    # Per vertex the stochastic choice adds noise, but small against the signal.
+    rel = np.sqrt(np.mean((dc_a - dc_b) ** 2)) / np.sqrt(np.mean(dc_b**2))
+    assert rel < 0.1

@@ -1,9 +1,9 @@
-"""Local environments: what each plant instance receives from outside itself, clustered and interpolated.
+"""Local environments: what each plant receives from outside itself, clustered and interpolated.
 
-    prepare_scene_lighting(scene, order=5, threshold=0.015) -> LightingResult   (fills scene.env_sh)
-    local_environments(scene, order=5) -> {species: (N, n², 3)}                 (exact, cached)
-    terrain_transfer(scene, order=5) -> (V, n²)                                 (ground transfer, cached)
-    cluster_environments / interpolate_environments                              (Pauly et al. 2002)
+    prepare_scene_lighting(scene, order=5, threshold=0.05) -> LightingResult  (fills scene.env_sh)
+    local_environments(scene, order=5) -> {species: (N, n², 3)}  (exact, world frame, cached)
+    terrain_transfer(scene, order=5) -> (V, n²)                  (ground sky transfer, cached)
+    cluster_environments / interpolate_environments              (Pauly et al. 2002)
 
 See docs/scenes.md for the maths and the measured numbers.
 """

@@ -69,7 +69,9 @@ class Clustering:
     def locate(self, positions: np.ndarray) -> np.ndarray:
         """Cluster of each position by walking the BSP tree (vectorised), (P,)."""
         if not self.positional:
-            raise ValueError("this clustering split in feature space too: use its labels, not positions")
+            raise ValueError(
+                "this clustering split in feature space too: use its labels, not positions"
+            )
         p = np.asarray(positions, np.float64)
         node = np.zeros(len(p), np.int64)
         for _ in range(len(self.node_offset)):
@@ -105,8 +107,8 @@ def _split_axis(pos: np.ndarray) -> np.ndarray:
 def cluster_environments(
     positions: np.ndarray,
     envs: np.ndarray,
-    threshold: float = 0.02,
-    criterion: str = "mean",
+    threshold: float = 0.05,
+    criterion: str = "max",
     max_clusters: int | None = None,
     feature_weight: float = 0.0,
     length_scale: float = 50.0,
@@ -119,7 +121,7 @@ def cluster_environments(
     feat = irradiance_features(envs)
     # split space: position / length_scale, plus (feature_weight > 0) log irradiance on the normals
     split_space = pos / length_scale
-    if feature_weight > 0:
+    if feature_weight > 0 and n:
         logf = np.log(np.maximum(feat, 1e-6 * max(float(feat.max()), 1e-30)))
         split_space = np.concatenate([split_space, feature_weight * logf], axis=1)
     max_clusters = max_clusters or max(n, 1)
@@ -164,7 +166,7 @@ def cluster_environments(
                 continue
             off = float((proj[order[len(idx) // 2 - 1]] + proj[order[len(idx) // 2]]) / 2)
             right = proj > off
-        # in world units (pos/L)·ax > off ⇔ pos·ax > off·L; feature splits cannot be walked by position
+        # world units: (pos/L)·ax > off ⇔ pos·ax > off·L; feature splits can't be walked
         axis[nid] = ax[:3] if feature_weight == 0 else np.zeros(3)
         offset[nid] = off * length_scale if feature_weight == 0 else 0.0
         a, b = new_node(idx[~right]), new_node(idx[right])
@@ -184,7 +186,7 @@ def cluster_environments(
         maps.append(envs[idx].astype(np.float64).mean(axis=0))
         rad.append(float(np.sqrt(((pos[idx] - c) ** 2).sum(1).mean())))
         cerr.append(errs[nid])
-    order = envs.shape[1] if n else 1
+    order = envs.shape[1]
     return Clustering(
         centroids=np.asarray(cents, np.float64).reshape(-1, 3),
         maps=np.asarray(maps, np.float32).reshape(-1, order, 3),

@@ -83,13 +83,17 @@ class OcclusionScene:
                 skip_b.append(s * np.sqrt(2.0) * half[1] * 1.01 + 1e-3)
             self.species_offsets.append(self.species_offsets[-1] + ps.count)
         n_inst = self.species_offsets[-1]
-        cat = (lambda xs, shape: np.concatenate(xs) if xs else np.zeros(shape))  # noqa: E731
+        cat = lambda xs, shape: np.concatenate(xs) if xs else np.zeros(shape)  # noqa: E731
         self.center = cat(centers, (0, 3))
         self.a, self.b = cat(ra, (0,)), cat(rb, (0,))
         self.opacity = cat(opac, (0,))
         self.albedo, self.transmittance = cat(alb, (0, 3)), cat(trn, (0, 3))
         if mode == "full":
-            self.skip_center, self.skip_a, self.skip_b = cat(skip_c, (0, 3)), cat(skip_a, (0,)), cat(skip_b, (0,))
+            self.skip_center, self.skip_a, self.skip_b = (
+                cat(skip_c, (0, 3)),
+                cat(skip_a, (0,)),
+                cat(skip_b, (0,)),
+            )
         else:
             # the proxy polytope (see below) lies within the spheroid scaled by PROXY_SCALE
             self.skip_center = self.center
@@ -101,7 +105,11 @@ class OcclusionScene:
             r = np.stack([self.a, self.b, self.a], 1) * PROXY_SCALE
             pv = self.center[:, None, :] + sv[None] * r[:, None, :]
             verts.append(pv.reshape(-1, 3).astype(np.float32))
-            faces.append((sf[None].astype(np.int64) + nv + len(sv) * np.arange(n_inst)[:, None, None]).reshape(-1, 3))
+            faces.append(
+                (
+                    sf[None].astype(np.int64) + nv + len(sv) * np.arange(n_inst)[:, None, None]
+                ).reshape(-1, 3)
+            )
         elif mode == "full" and n_inst:
             self.parts = []
             prim_inst, prim_part, prim_face = [], [], []
@@ -113,11 +121,16 @@ class OcclusionScene:
                     pid = len(self.parts)
                     self.parts.append(part)
                     m = ps.world_from_object.astype(np.float64)
-                    pw = np.einsum("nij,vj->nvi", m[:, :3, :3], part.positions.astype(np.float64)) + m[:, None, :3, 3]
+                    pw = (
+                        np.einsum("nij,vj->nvi", m[:, :3, :3], part.positions.astype(np.float64))
+                        + m[:, None, :3, 3]
+                    )
                     k = len(part.positions)
                     verts.append(pw.reshape(-1, 3).astype(np.float32))
                     base = nv + k * np.arange(ps.count)
-                    faces.append((part.faces[None].astype(np.int64) + base[:, None, None]).reshape(-1, 3))
+                    faces.append(
+                        (part.faces[None].astype(np.int64) + base[:, None, None]).reshape(-1, 3)
+                    )
                     nv += ps.count * k
                     prim_inst.append(np.repeat(np.arange(ps.count) + inst, part.n_triangles))
                     prim_part.append(np.full(ps.count * part.n_triangles, pid))
@@ -126,15 +139,22 @@ class OcclusionScene:
             self.prim_inst = np.concatenate(prim_inst).astype(np.int64)
             self.prim_part = np.concatenate(prim_part).astype(np.int32)
             self.prim_face = np.concatenate(prim_face).astype(np.int64)
-            self.part_albedo = np.array([p.material.mean_albedo[:3] for p in self.parts], np.float32)
-            self.part_trans = np.array([p.material.transmittance[:3] for p in self.parts], np.float32)
+            self.part_albedo = np.array(
+                [p.material.mean_albedo[:3] for p in self.parts], np.float32
+            )
+            self.part_trans = np.array(
+                [p.material.transmittance[:3] for p in self.parts], np.float32
+            )
         self.vertices = np.concatenate(verts) if verts else np.zeros((0, 3), np.float32)
         self.faces = np.concatenate(faces).astype(np.int32) if faces else np.zeros((0, 3), np.int32)
         self.terrain_scene = None
         if scene.terrain is not None:
             self.terrain_scene = rs.EmbreeScene()
-            TriangleMesh(self.terrain_scene, scene.terrain.positions.astype(np.float32),
-                         scene.terrain.faces.astype(np.int32))
+            TriangleMesh(
+                self.terrain_scene,
+                scene.terrain.positions.astype(np.float32),
+                scene.terrain.faces.astype(np.int32),
+            )
         self.scene = rs.EmbreeScene()
         if len(self.faces):
             TriangleMesh(self.scene, self.vertices, self.faces)
@@ -147,7 +167,9 @@ class OcclusionScene:
     def _instance_of(self, prim: np.ndarray) -> np.ndarray:
         q = prim - self.n_terrain_faces
         if self.mode == "proxy":
-            return np.where(prim >= self.n_terrain_faces, q // max(getattr(self, "tris_per_proxy", 1), 1), -1)
+            return np.where(
+                prim >= self.n_terrain_faces, q // max(getattr(self, "tris_per_proxy", 1), 1), -1
+            )
         out = np.full(prim.shape, -1, np.int64)
         sel = q >= 0
         out[sel] = self.prim_inst[q[sel]]
@@ -155,8 +177,14 @@ class OcclusionScene:
 
     def spheroid_exit(self, inst: np.ndarray, o: np.ndarray, d: np.ndarray) -> np.ndarray:
         """Ray parameter where o + t d leaves instance ``inst``'s skip spheroid (≥ 0)."""
-        s = np.stack([np.ones_like(self.skip_a[inst]), self.skip_a[inst] / self.skip_b[inst],
-                      np.ones_like(self.skip_a[inst])], 1)
+        s = np.stack(
+            [
+                np.ones_like(self.skip_a[inst]),
+                self.skip_a[inst] / self.skip_b[inst],
+                np.ones_like(self.skip_a[inst]),
+            ],
+            1,
+        )
         q = (o - self.skip_center[inst]) * s
         e = d * s
         ee = (e * e).sum(1)
@@ -166,8 +194,14 @@ class OcclusionScene:
         return np.maximum((-qe + np.sqrt(disc)) / ee, 0.0)
 
     def march(
-        self, o: np.ndarray, d: np.ndarray, skip: np.ndarray, escape: np.ndarray,
-        shade: Callable[[Surface], np.ndarray] | None, min_throughput: float = 0.05, max_iter: int = 32,
+        self,
+        o: np.ndarray,
+        d: np.ndarray,
+        skip: np.ndarray,
+        escape: np.ndarray,
+        shade: Callable[[Surface], np.ndarray] | None,
+        min_throughput: float = 0.05,
+        max_iter: int = 32,
     ) -> np.ndarray:
         """Expected radiance (R, C) along each ray, ignoring instance ``skip`` (−1 = none).
 
@@ -236,20 +270,35 @@ class OcclusionScene:
                 cont[fi[~opaque]] = True  # a cut-out texel: go on just past it
             shaded = np.flatnonzero(stop_w > 0)
             if shaded.size and shade is not None:
-                surf = self._surface(prim[shaded], inst[shaded], p[shaded], da[shaded], u[shaded], v[shaded], res, hit, shaded)
+                surf = self._surface(
+                    prim[shaded],
+                    inst[shaded],
+                    p[shaded],
+                    da[shaded],
+                    u[shaded],
+                    v[shaded],
+                    res,
+                    hit,
+                    shaded,
+                )
                 rad = shade(surf)
                 out[active[shaded]] += (tp[active[shaded]] * stop_w[shaded])[:, None] * rad
             if self.mode == "proxy":
-                tp[active[fol]] *= (1.0 - stop_w[fol])
+                tp[active[fol]] *= 1.0 - stop_w[fol]
             nxt = p + da * self.eps
             if jump.any():
                 j = np.flatnonzero(jump)
-                te = np.maximum(self.spheroid_exit(inst[j], oa[j].astype(np.float64), da[j].astype(np.float64)), t[j])
+                te = np.maximum(
+                    self.spheroid_exit(inst[j], oa[j].astype(np.float64), da[j].astype(np.float64)),
+                    t[j],
+                )
                 adv = te + self.eps
                 if self.terrain_scene is not None:
                     # never jump through the ground: a skip spheroid may reach below it
                     gap = np.maximum(adv - t[j], self.eps).astype(np.float32)
-                    tt = np.asarray(self.terrain_scene.run(p[j], da[j], dists=gap.copy(), query="DISTANCE"))
+                    tt = np.asarray(
+                        self.terrain_scene.run(p[j], da[j], dists=gap.copy(), query="DISTANCE")
+                    )
                     under = tt < gap
                     adv = np.where(under, t[j] + np.maximum(tt - self.eps, 0.0), adv)
                 nxt[j] = oa[j] + da[j] * adv[:, None]
@@ -275,7 +324,9 @@ class OcclusionScene:
         if pl.any():
             i2 = inst[pl]
             if self.mode == "proxy":
-                g = (p[pl] - self.center[i2]) / np.stack([self.a[i2] ** 2, self.b[i2] ** 2, self.a[i2] ** 2], 1)
+                g = (p[pl] - self.center[i2]) / np.stack(
+                    [self.a[i2] ** 2, self.b[i2] ** 2, self.a[i2] ** 2], 1
+                )
                 n[pl] = g
                 albedo[pl] = self.albedo[i2]
                 trans[pl] = self.transmittance[i2]

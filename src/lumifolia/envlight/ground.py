@@ -1,8 +1,9 @@
-"""Terrain transfer: per terrain vertex, the SH transfer of sky light occluded by plants and terrain.
+"""Terrain transfer: per terrain vertex, the SH transfer of sky light occluded by plants, terrain.
 
-T_v = Σ_k V(d_k) max(n_v·d_k, 0) Y(d_k) · 2π/K over K directions of a Fibonacci
-hemisphere about +y (default 64), so E_v = T_v · L_sky is the vertex's irradiance from the
-residual sky with the plants' (proxy) and the terrain's shadowing: the ground under a tree
+T_v = Σ_k T(d_k) max(n_v·d_k, 0) Y(d_k) · 2π/K over K directions of a Fibonacci
+hemisphere about +y (default 64), T the transmittance towards d_k (terrain opaque, each crown proxy
+crossed lets 1 − α through), so E_v = T_v · L_sky is the vertex's irradiance from the
+residual sky with the plants' and the terrain's shadowing: the ground under a tree
 is darker in indirect light too. Visibility only — light bounced from plants onto the
 ground is left out (it is small next to the open sky it replaces). Directions below the
 horizon carry no weight; on slopes the lower side of the normal's hemisphere hits terrain
@@ -30,8 +31,14 @@ def fibonacci_hemisphere(k: int) -> np.ndarray:
     return np.stack([r * np.cos(ang), y, r * np.sin(ang)], axis=-1)
 
 
-def terrain_transfer_with(occ: OcclusionScene, scene: Scene, order: int = 5, n_dirs: int = 64,
-                          chunk: int = 8192, threads: int | None = None) -> np.ndarray:
+def terrain_transfer_with(
+    occ: OcclusionScene,
+    scene: Scene,
+    order: int = 5,
+    n_dirs: int = 64,
+    chunk: int = 8192,
+    threads: int | None = None,
+) -> np.ndarray:
     """(V, n²) float32 transfer vectors of the terrain vertices (see module docstring)."""
     t = scene.terrain
     if t is None:
@@ -48,8 +55,10 @@ def terrain_transfer_with(occ: OcclusionScene, scene: Scene, order: int = 5, n_d
         m = e - s
         o = np.repeat(pos[s:e] + nrm[s:e] * max(occ.eps * 8, 1e-3), n_dirs, axis=0)
         d = np.tile(dirs, (m, 1))
-        hits = occ.trace(o, d, np.full(m * n_dirs, -1), None, dir_key=np.tile(np.arange(n_dirs), m) + 7919)
-        vis = (hits.kind == 0).reshape(m, n_dirs)
+        # expected transmittance through the crown proxies (1 − α per crossing), terrain opaque
+        vis = occ.march(
+            o, d, np.full(m * n_dirs, -1, np.int64), np.ones((m * n_dirs, 1), np.float32), None
+        )[:, 0].reshape(m, n_dirs)
         cos = np.maximum(nrm[s:e] @ dirs.T, 0.0)  # (m, K)
         return s, ((vis * cos) @ ybasis) * (2 * np.pi / n_dirs)
 

@@ -19,7 +19,10 @@ from lumifolia.envlight.metrics import irradiance_features, irradiance_rel_error
 
 
 def interpolation_weights(
-    clustering: Clustering, positions: np.ndarray, k: int = 8, similarity: float | None = None,
+    clustering: Clustering,
+    positions: np.ndarray,
+    k: int = 8,
+    similarity: float | None = None,
     labels: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(idx (P, k+1) cluster ids, w (P, k+1) convex weights); unused slots have weight 0."""
@@ -37,10 +40,11 @@ def interpolation_weights(
         idx = np.concatenate([own[:, None], nn], axis=1)
     else:
         idx = own[:, None]
-    sim = clustering.threshold if similarity is None else similarity
+    sim = 0.5 * clustering.threshold if similarity is None else similarity
     feat = irradiance_features(clustering.maps)  # (C, 6)
-    diff = irradiance_rel_error(feat[idx].reshape(-1, feat.shape[1]),
-                                np.repeat(feat[own], idx.shape[1], axis=0)).reshape(idx.shape)
+    diff = irradiance_rel_error(
+        feat[idx].reshape(-1, feat.shape[1]), np.repeat(feat[own], idx.shape[1], axis=0)
+    ).reshape(idx.shape)
     ok = diff <= sim + 1e-12
     ok[:, 1:] &= idx[:, 1:] != own[:, None]  # own cluster counted once
     ok[:, 0] = True
@@ -54,15 +58,22 @@ def interpolation_weights(
 
 
 def interpolate_environments(
-    clustering: Clustering, positions: np.ndarray, k: int = 8, similarity: float | None = None,
-    labels: np.ndarray | None = None, chunk: int = 16384,
+    clustering: Clustering,
+    positions: np.ndarray,
+    k: int = 8,
+    similarity: float | None = None,
+    labels: np.ndarray | None = None,
+    chunk: int = 16384,
 ) -> np.ndarray:
     """Reconstructed environments (P, n², 3) float32 (see the module docstring)."""
     p = len(positions)
     out = np.empty((p,) + clustering.maps.shape[1:], np.float32)
+    if p == 0:
+        return out
     for s in range(0, p, chunk):
         e = min(s + chunk, p)
-        idx, w = interpolation_weights(clustering, positions[s:e], k, similarity,
-                                       None if labels is None else labels[s:e])
+        idx, w = interpolation_weights(
+            clustering, positions[s:e], k, similarity, None if labels is None else labels[s:e]
+        )
         out[s:e] = np.einsum("pk,pkac->pac", w, clustering.maps[idx], optimize=True)
     return out

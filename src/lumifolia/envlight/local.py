@@ -27,8 +27,8 @@ import numpy as np
 
 from lumifolia import sh
 from lumifolia.envlight.geometry import OcclusionScene, Surface
-from lumifolia.envlight.sungrid import SunGrid
 from lumifolia.envlight.proxies import CrownProxy
+from lumifolia.envlight.sungrid import SunGrid
 from lumifolia.scene.types import Scene
 
 
@@ -54,7 +54,9 @@ def sample_points(occ: OcclusionScene, multi: bool = True) -> tuple[np.ndarray, 
     """Per instance up to 7 world points (N, 7, 3) and how many are used (N,) (1 or 7)."""
     c, a, b = occ.center, occ.a, occ.b
     pts = np.repeat(c[:, None, :], 7, axis=1)
-    offs = np.array([[0, 0, 0], [0, 1, 0], [0, -1, 0], [1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1]], float)
+    offs = np.array(
+        [[0, 0, 0], [0, 1, 0], [0, -1, 0], [1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1]], float
+    )
     scale = np.stack([a, b, a], 1) * 0.5
     pts = pts + offs[None] * scale[:, None, :]
     big = (2 * b > 2.0) | (2 * a > 3.0)
@@ -69,7 +71,11 @@ class _Lighting:
         self.sky = sky_coeffs(scene, order)
         self.irr3 = sh.convolve_clamped_cosine(sky_coeffs(scene, 3))
         sun = scene.sky.sun
-        self.sun_dir = None if sun is None else np.asarray(sun.direction, np.float64) / np.linalg.norm(sun.direction)
+        self.sun_dir = (
+            None
+            if sun is None
+            else np.asarray(sun.direction, np.float64) / np.linalg.norm(sun.direction)
+        )
         self.sun_e = None if sun is None else np.asarray(sun.irradiance, np.float64)[:3]
         self.grid = sun_grid
 
@@ -119,30 +125,42 @@ def local_environments_flat(
     threads: int | None = None,
     progress: bool = True,
     occ: OcclusionScene | None = None,
+    subset: np.ndarray | None = None,
+    rotation: np.ndarray | None = None,
 ) -> np.ndarray:
-    """World-frame local environments of all instances in scene order, (N, n², 3) float32."""
+    """World-frame local environments of all instances in scene order, (N, n², 3) float32.
+
+    ``subset``: only these instance indices (rows in that order); ``rotation`` (3, 3) turns
+    the direction set (an independent estimate, e.g. to measure the sampling noise).
+    """
     from tqdm import tqdm
 
     occ = occ or OcclusionScene(scene, proxies, mode)
-    n = occ.n_instances
+    ids_all = np.arange(occ.n_instances) if subset is None else np.asarray(subset, np.int64)
+    n = len(ids_all)
     out = np.zeros((n, order * order, 3), np.float32)
     if n == 0:
         return out
     grid = SunGrid(occ, scene, scene.sky.sun.direction) if scene.sky.sun is not None else None
     light = _Lighting(scene, order, grid)
     dirs = fibonacci_sphere(n_dirs)
+    if rotation is not None:
+        dirs = dirs @ np.asarray(rotation, np.float64).T
     ybasis = sh.eval_basis(dirs, order)
     pts, npts = sample_points(occ, multi_point)
     starts = list(range(0, n, chunk))
     threads = threads or min(os.cpu_count() or 1, 8)
 
     def work(s: int) -> tuple[int, np.ndarray]:
-        ids = np.arange(s, min(s + chunk, n))
+        ids = ids_all[s : min(s + chunk, n)]
         return s, _chunk_env(occ, light, dirs, ybasis, pts, npts, ids, order)
 
-    with ThreadPoolExecutor(max_workers=threads) as pool, tqdm(
-        total=n, desc="local environments", unit="plant", disable=not progress, leave=False
-    ) as bar:
+    with (
+        ThreadPoolExecutor(max_workers=threads) as pool,
+        tqdm(
+            total=n, desc="local environments", unit="plant", disable=not progress, leave=False
+        ) as bar,
+    ):
         for s, env in pool.map(work, starts):
             out[s : s + len(env)] = env
             bar.update(len(env))

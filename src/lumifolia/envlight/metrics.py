@@ -31,12 +31,14 @@ def irradiance_features(env: np.ndarray, normals: np.ndarray = AXES) -> np.ndarr
 
 def irradiance_rel_error(approx_feat: np.ndarray, exact_feat: np.ndarray) -> np.ndarray:
     """Per instance mean over normals of |E' − E| / max(E, 5 % of max E), (N,)."""
+    if len(exact_feat) == 0:
+        return np.zeros(0)
     denom = np.maximum(exact_feat, FLOOR * np.maximum(exact_feat.max(axis=1, keepdims=True), 1e-12))
     return (np.abs(approx_feat - exact_feat) / denom).mean(axis=1)
 
 
 def sh_rel_error(approx: np.ndarray, exact: np.ndarray) -> np.ndarray:
     """Per instance ‖L' − L‖ / ‖L‖ over all coefficients and channels, (N,)."""
-    a = approx.reshape(len(approx), -1).astype(np.float64)
-    e = exact.reshape(len(exact), -1).astype(np.float64)
+    a = approx.reshape(len(approx), int(np.prod(approx.shape[1:]))).astype(np.float64)
+    e = exact.reshape(len(exact), int(np.prod(exact.shape[1:]))).astype(np.float64)
     return np.linalg.norm(a - e, axis=1) / np.maximum(np.linalg.norm(e, axis=1), 1e-12)

@@ -25,7 +25,11 @@ from lumifolia.envlight.proxies import CrownProxy, build_proxy
 from lumifolia.scene.types import Scene
 
 VERSION = "envlight-1"
-DEFAULT_THRESHOLD = 0.015
+DEFAULT_THRESHOLD = 0.05
+DEFAULT_CRITERION = "max"
+DEFAULT_FEATURE_WEIGHT = (
+    100.0  # split mostly in (log-irradiance) feature space; position breaks ties
+)
 FULL_GEOMETRY_LIMIT = 3_000_000  # triangles of all instances together; above: crown proxies
 
 
@@ -47,7 +51,9 @@ def scene_hash(scene: Scene, proxies: dict[str, CrownProxy], settings: dict) -> 
     h.add_array(np.asarray(scene.sky.sh, np.float32))
     sun = scene.sky.sun
     if sun is not None:
-        h.add_array(np.asarray(sun.direction, np.float64)).add_array(np.asarray(sun.irradiance, np.float64))
+        h.add_array(np.asarray(sun.direction, np.float64)).add_array(
+            np.asarray(sun.irradiance, np.float64)
+        )
     t = scene.terrain
     if t is not None:
         for a in (t.positions, t.faces, t.albedo, t.normals):
@@ -55,11 +61,26 @@ def scene_hash(scene: Scene, proxies: dict[str, CrownProxy], settings: dict) -> 
     for ps in scene.species:
         h.add_json(ps.name).add_array(ps.world_from_object)
         pr = proxies[ps.name]
-        h.add_json([pr.center.tolist(), pr.a, pr.b, pr.opacity, pr.albedo.tolist(), pr.transmittance.tolist()])
+        h.add_json(
+            [
+                pr.center.tolist(),
+                pr.a,
+                pr.b,
+                pr.opacity,
+                pr.albedo.tolist(),
+                pr.transmittance.tolist(),
+            ]
+        )
         if settings.get("mode") == "full":
             for p in ps.model.parts:
                 h.add_array(p.positions).add_array(p.faces)
-                h.add_json([p.material.mean_albedo.tolist(), p.material.transmittance.tolist(), p.material.alpha_mode])
+                h.add_json(
+                    [
+                        p.material.mean_albedo.tolist(),
+                        p.material.transmittance.tolist(),
+                        p.material.alpha_mode,
+                    ]
+                )
     return h.hexdigest()
 
 
@@ -79,8 +100,14 @@ class LightingResult:
 
 
 def compute_local_environments(
-    scene: Scene, order: int = 5, n_dirs: int = 128, mode: str = "auto", multi_point: bool = True,
-    cache_dir: Path | None = None, progress: bool = True, use_cache: bool = True,
+    scene: Scene,
+    order: int = 5,
+    n_dirs: int = 128,
+    mode: str = "auto",
+    multi_point: bool = True,
+    cache_dir: Path | None = None,
+    progress: bool = True,
+    use_cache: bool = True,
 ) -> tuple[np.ndarray, float, bool, str]:
     """Per-instance world-frame environments (N, n², 3), seconds, whether from the cache, mode."""
     t0 = time.perf_counter()
@@ -96,7 +123,9 @@ def compute_local_environments(
                 return data["env"], float(data["seconds"]), True, mode
         except (OSError, KeyError, ValueError):
             pass  # a broken cache file is recomputed
-    env = local_environments_flat(scene, proxies, order, n_dirs, mode, multi_point, progress=progress)
+    env = local_environments_flat(
+        scene, proxies, order, n_dirs, mode, multi_point, progress=progress
+    )
     seconds = time.perf_counter() - t0
     if use_cache:
         atomic_save_npz(path, env=env, hash=np.array(key), seconds=np.array(seconds))
@@ -128,17 +157,26 @@ def evaluate(exact: np.ndarray, approx: np.ndarray) -> dict:
 
 
 def prepare_scene_lighting(
-    scene: Scene, order: int = 5, threshold: float = DEFAULT_THRESHOLD, n_dirs: int = 128,
-    mode: str = "auto", criterion: str = "mean", k: int = 8, cache_dir: Path | None = None,
-    progress: bool = True, use_cache: bool = True,
+    scene: Scene,
+    order: int = 5,
+    threshold: float = DEFAULT_THRESHOLD,
+    n_dirs: int = 128,
+    mode: str = "auto",
+    criterion: str = DEFAULT_CRITERION,
+    k: int = 8,
+    cache_dir: Path | None = None,
+    progress: bool = True,
+    use_cache: bool = True,
+    feature_weight: float = DEFAULT_FEATURE_WEIGHT,
 ) -> LightingResult:
     """Fill ``scene.env_sh`` with interpolated local environments; return them with statistics."""
     env, secs_env, cached, mode = compute_local_environments(
-        scene, order, n_dirs, mode, cache_dir=cache_dir, progress=progress, use_cache=use_cache)
+        scene, order, n_dirs, mode, cache_dir=cache_dir, progress=progress, use_cache=use_cache
+    )
     pos = instance_positions(scene)
     t0 = time.perf_counter()
-    cl = cluster_environments(pos, env, threshold, criterion)
-    rec = interpolate_environments(cl, pos, k=k)
+    cl = cluster_environments(pos, env, threshold, criterion, feature_weight=feature_weight)
+    rec = interpolate_environments(cl, pos, k=k, labels=cl.labels)
     secs_cl = time.perf_counter() - t0
     scene.env_sh = split_by_species(scene, rec)
     n = len(pos)
@@ -149,6 +187,7 @@ def prepare_scene_lighting(
         "clusters": cl.n_clusters,
         "threshold": threshold,
         "criterion": criterion,
+        "feature_weight": feature_weight,
         "storage_ratio": cl.storage_bytes() / per_inst_bytes if n else 0.0,
         "storage_ratio_maps_only": cl.n_clusters / n if n else 0.0,
         **evaluate(env, rec),
@@ -162,13 +201,20 @@ def prepare_scene_lighting(
     return LightingResult(env, rec, cl, pos, secs_env, secs_cl, cached, mode, stats)
 
 
-def terrain_transfer(scene: Scene, order: int = 5, n_dirs: int = 64, cache_dir: Path | None = None,
-                     use_cache: bool = True) -> np.ndarray:
-    """Per terrain vertex SH transfer (V, n²) of the sky occluded by plant proxies and terrain (cached)."""
+def terrain_transfer(
+    scene: Scene,
+    order: int = 5,
+    n_dirs: int = 64,
+    cache_dir: Path | None = None,
+    use_cache: bool = True,
+) -> np.ndarray:
+    """Per terrain vertex SH transfer (V, n²) of the sky occluded by plants and terrain (cached)."""
     if scene.terrain is None:
         return np.zeros((0, order * order), np.float32)
     proxies = scene_proxies(scene)
-    key = scene_hash(scene, proxies, {"order": order, "n_dirs": n_dirs, "mode": "proxy", "what": "terrain"})
+    key = scene_hash(
+        scene, proxies, {"order": order, "n_dirs": n_dirs, "mode": "proxy", "what": "terrain"}
+    )
     path = Path(cache_dir or default_cache_dir() / "envlight") / f"terrain-{key[:32]}.npz"
     if use_cache and path.is_file():
         try:

@@ -52,7 +52,11 @@ def _alpha_lookup(part, face: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.nd
     if part.material.alpha_mode != "MASK" or tex is None or tex.shape[-1] < 4:
         return np.ones(len(face), bool)
     f = part.faces[face]
-    uv = (part.uvs[f[:, 0]] * (1 - u - v)[:, None] + part.uvs[f[:, 1]] * u[:, None] + part.uvs[f[:, 2]] * v[:, None])
+    uv = (
+        part.uvs[f[:, 0]] * (1 - u - v)[:, None]
+        + part.uvs[f[:, 1]] * u[:, None]
+        + part.uvs[f[:, 2]] * v[:, None]
+    )
     h, w = tex.shape[:2]
     x = np.mod(uv[:, 0], 1.0) * (w - 1)
     y = np.mod(1.0 - uv[:, 1], 1.0) * (h - 1)  # glTF/OBJ v up → image row down
@@ -115,7 +119,9 @@ def measure_opacity(model: PlantModel, n_rays: int = 4096, seed: int = 0) -> flo
         opaque = np.zeros(idx.size, bool)
         for pi in np.unique(part_of):
             sel = part_of == pi
-            opaque[sel] = _alpha_lookup(parts[pi], ph[sel] - foffs[pi], res["u"][hit][sel], res["v"][hit][sel])
+            opaque[sel] = _alpha_lookup(
+                parts[pi], ph[sel] - foffs[pi], res["u"][hit][sel], res["v"][hit][sel]
+            )
         stopped[idx[opaque]] = True
         cont = idx[~opaque]
         t = res["tfar"][hit][~opaque]
@@ -131,12 +137,17 @@ def leaf_optics(model: PlantModel) -> tuple[np.ndarray, np.ndarray]:
     for p in parts:
         f = p.faces
         tri = p.positions[f]
-        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+        area = (
+            0.5
+            * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+        )
         w.append(area)
         alb.append(p.material.mean_albedo[:3])
         tr.append(p.material.transmittance[:3])
     w = np.asarray(w) / max(sum(w), 1e-12)
-    return (w[:, None] * np.asarray(alb)).sum(0).astype(np.float32), (w[:, None] * np.asarray(tr)).sum(0).astype(np.float32)
+    return (w[:, None] * np.asarray(alb)).sum(0).astype(np.float32), (
+        w[:, None] * np.asarray(tr)
+    ).sum(0).astype(np.float32)
 
 
 def build_proxy(model: PlantModel, opacity: float | None = None, n_rays: int = 4096) -> CrownProxy:
@@ -148,19 +159,55 @@ def build_proxy(model: PlantModel, opacity: float | None = None, n_rays: int = 4
 
 
 def icosphere(level: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """Unit icosphere (vertices on the sphere, faces outward CCW): level 0 = 20, 1 = 80 triangles."""
+    """Unit icosphere (vertices on the sphere, outward CCW faces): level 0: 20, 1: 80 triangles."""
     t = (1 + 5**0.5) / 2
-    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t],
-                  [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], np.float64)
-    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
-                  [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
-                  [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
+    v = np.array(
+        [
+            [-1, t, 0],
+            [1, t, 0],
+            [-1, -t, 0],
+            [1, -t, 0],
+            [0, -1, t],
+            [0, 1, t],
+            [0, -1, -t],
+            [0, 1, -t],
+            [t, 0, -1],
+            [t, 0, 1],
+            [-t, 0, -1],
+            [-t, 0, 1],
+        ],
+        np.float64,
+    )
+    f = np.array(
+        [
+            [0, 11, 5],
+            [0, 5, 1],
+            [0, 1, 7],
+            [0, 7, 10],
+            [0, 10, 11],
+            [1, 5, 9],
+            [5, 11, 4],
+            [11, 10, 2],
+            [10, 7, 6],
+            [7, 1, 8],
+            [3, 9, 4],
+            [3, 4, 2],
+            [3, 2, 6],
+            [3, 6, 8],
+            [3, 8, 9],
+            [4, 9, 5],
+            [2, 4, 11],
+            [6, 2, 10],
+            [8, 6, 7],
+            [9, 8, 1],
+        ]
+    )
     v /= np.linalg.norm(v, axis=1, keepdims=True)
     for _ in range(level):
         verts = list(v)
         cache: dict[tuple[int, int], int] = {}
 
-        def mid(i: int, j: int) -> int:
+        def mid(i: int, j: int, verts: list = verts, cache: dict = cache) -> int:
             key = (min(i, j), max(i, j))
             if key not in cache:
                 m = verts[i] + verts[j]

@@ -22,8 +22,14 @@ MAX_COLUMNS = 250_000
 
 
 class SunGrid:
-    def __init__(self, occ: OcclusionScene, scene: Scene, sun_dir: np.ndarray, cell: float | None = None,
-                 chunk: int = 65536):
+    def __init__(
+        self,
+        occ: OcclusionScene,
+        scene: Scene,
+        sun_dir: np.ndarray,
+        cell: float | None = None,
+        chunk: int = 65536,
+    ):
         self.terrain = scene.terrain
         c, a, b = occ.center, occ.a, occ.b
         if len(c):
@@ -53,15 +59,26 @@ class SunGrid:
         xx, zz = np.meshgrid(gx, gz)  # (nz, nx)
         ground = self._ground(xx.ravel(), zz.ravel())
         hs = self.h0 + np.arange(self.nl) * self.dh
-        pts = np.stack([np.repeat(xx.ravel()[None], self.nl, 0), ground[None] + hs[:, None],
-                        np.repeat(zz.ravel()[None], self.nl, 0)], -1).reshape(-1, 3)
+        pts = np.stack(
+            [
+                np.repeat(xx.ravel()[None], self.nl, 0),
+                ground[None] + hs[:, None],
+                np.repeat(zz.ravel()[None], self.nl, 0),
+            ],
+            -1,
+        ).reshape(-1, 3)
         s = np.asarray(sun_dir, np.float32)
         vals = np.empty(len(pts), np.float32)
         for st in range(0, len(pts), chunk):
             e = min(st + chunk, len(pts))
             m = e - st
-            vals[st:e] = occ.march(pts[st:e], np.broadcast_to(s, (m, 3)), np.full(m, -1, np.int64),
-                                   np.ones((m, 1), np.float32), None)[:, 0]
+            vals[st:e] = occ.march(
+                pts[st:e],
+                np.broadcast_to(s, (m, 3)),
+                np.full(m, -1, np.int64),
+                np.ones((m, 1), np.float32),
+                None,
+            )[:, 0]
         self.values = vals.reshape(self.nl, self.nz, self.nx)
         self.n_rays = len(pts)
 
@@ -78,13 +95,19 @@ class SunGrid:
         fz = np.clip((p[:, 2] - self.lo[1]) / self.cell, 0, self.nz - 1)
         fh = np.clip((p[:, 1] - self._ground(p[:, 0], p[:, 2]) - self.h0) / self.dh, 0, self.nl - 1)
         out = np.zeros(len(p))
-        i0 = [np.minimum(np.floor(f).astype(int), n - 2) if n > 1 else np.zeros(len(p), int)
-              for f, n in ((fh, self.nl), (fz, self.nz), (fx, self.nx))]
+        i0 = [
+            np.minimum(np.floor(f).astype(int), n - 2) if n > 1 else np.zeros(len(p), int)
+            for f, n in ((fh, self.nl), (fz, self.nz), (fx, self.nx))
+        ]
         t = [f - i for f, i in zip((fh, fz, fx), i0)]
         for dl in (0, 1):
             for dz in (0, 1):
                 for dx in (0, 1):
-                    w = (t[0] if dl else 1 - t[0]) * (t[1] if dz else 1 - t[1]) * (t[2] if dx else 1 - t[2])
+                    w = (
+                        (t[0] if dl else 1 - t[0])
+                        * (t[1] if dz else 1 - t[1])
+                        * (t[2] if dx else 1 - t[2])
+                    )
                     li = np.minimum(i0[0] + dl, self.nl - 1)
                     zi = np.minimum(i0[1] + dz, self.nz - 1)
                     xi = np.minimum(i0[2] + dx, self.nx - 1)

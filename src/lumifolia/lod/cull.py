@@ -15,7 +15,9 @@ import numpy as np
 
 
 def frustum_planes(clip_from_world: np.ndarray) -> np.ndarray:
-    """(6, 4) normalised planes (n, d), inside where n·p + d ≥ 0: left, right, bottom, top, near, far."""
+    """(6, 4) normalised planes (n, d), inside where n·p + d ≥ 0.
+
+    Order: left, right, bottom, top, near, far."""
     m = np.asarray(clip_from_world, np.float64)
     r0, r1, r2, r3 = m
     planes = np.stack([r3 + r0, r3 - r0, r3 + r1, r3 - r1, r3 + r2, r3 - r2])
@@ -25,11 +27,19 @@ def frustum_planes(clip_from_world: np.ndarray) -> np.ndarray:
 def spheres_visible(
     planes: np.ndarray, centers: np.ndarray, radii: np.ndarray | float
 ) -> np.ndarray:
-    """Boolean mask (N,): spheres at least partly inside all planes."""
+    """Boolean mask (N,): spheres at least partly inside all planes.
+
+    One fused pass per plane (6 planes, not N instances) with plain element-wise numpy:
+    a BLAS matrix product here would spin up threads for a (N, 3)·(3, 6) product and cost
+    far more than it saves on a busy 2-core machine.
+    """
     c = np.asarray(centers, np.float64)
-    dist = c @ planes[:, :3].T + planes[:, 3][None, :]  # (N, 6) signed distances
-    r = np.broadcast_to(np.asarray(radii, np.float64), (c.shape[0],))
-    return np.all(dist >= -r[:, None], axis=1)
+    x, y, z = c[:, 0], c[:, 1], c[:, 2]
+    neg_r = -np.broadcast_to(np.asarray(radii, np.float64), (c.shape[0],))
+    vis = np.ones(c.shape[0], bool)
+    for a, b, cc, d in planes:
+        vis &= (x * a + y * b + z * cc + d) >= neg_r
+    return vis
 
 
 def cull_spheres(

@@ -47,7 +47,7 @@ def hemi_oct_encode(d: np.ndarray) -> np.ndarray:
 
 
 def frame_bases(grid: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per view k = j·N + i: direction, right and up (N², 3) each (same formula as impostor.vert)."""
+    """Per view k = j·N + i: direction, right and up (N², 3) each (as in impostor.vert)."""
     a = -1.0 + 2.0 * np.arange(grid) / (grid - 1)
     uu, vv = np.meshgrid(a, a, indexing="xy")  # [j, i]
     f = hemi_oct_decode(uu.ravel(), vv.ravel())

@@ -40,7 +40,7 @@ def _sh_to_quad() -> np.ndarray:
 
 
 def quad_irradiance(radiance_sh: np.ndarray) -> np.ndarray:
-    """Radiance SH (N, n², 3) or (n², 3), any order ≥ 1 → quadratic-form irradiance (…, 10, 3) float32."""
+    """Radiance SH (N, n², 3) or (n², 3), any order ≥ 1 → irradiance form (…, 10, 3) float32."""
     L = np.asarray(radiance_sh, np.float64)
     single = L.ndim == 2
     if single:

@@ -36,7 +36,9 @@ from lumifolia.scene.types import Camera, Scene
 
 IRR_WIDTH = 4096
 FLOATS_PER_INSTANCE = 20  # mat4 columns + (id, fade, side, level)
-U_COLOR, U_NORMAL, U_SHADOW, U_IRR, U_ALBEDO, U_IMP_NORMAL, U_TRANSMIT, U_SKY, U_TRANSFER, U_ENV = range(10)
+U_COLOR, U_NORMAL, U_SHADOW, U_IRR, U_ALBEDO, U_IMP_NORMAL, U_TRANSMIT, U_SKY, U_TRANSFER, U_ENV = (
+    range(10)
+)
 
 
 @dataclass
@@ -308,7 +310,10 @@ class LodRenderer:
             self.terrain_inst = ctx.buffer(ident.tobytes())
             self.terrain_tris = int(t.faces.shape[0])
 
-        pts = [self.centers + self.radii[:, None] * self.sun_dir, self.centers - self.radii[:, None] * self.sun_dir]
+        pts = [
+            self.centers + self.radii[:, None] * self.sun_dir,
+            self.centers - self.radii[:, None] * self.sun_dir,
+        ]
         if t is not None:
             pts.append(np.asarray(t.positions, np.float64))
         proj_s = np.concatenate(pts) @ self.sun_dir if self.n or t is not None else np.zeros(1)
@@ -344,7 +349,9 @@ class LodRenderer:
             g.prt = (mg, mg.order)
             if mg.order not in self.prog_mesh_prt:
                 defs = ("PRT", f"SH_N {mg.order * mg.order}")
-                self.prog_mesh_prt[mg.order] = shaders.program(self.ctx, "mesh.vert", "mesh.frag", defs)
+                self.prog_mesh_prt[mg.order] = shaders.program(
+                    self.ctx, "mesh.vert", "mesh.frag", defs
+                )
 
     # ------------------------------------------------------------------ resources
     def target(self, width: int, height: int) -> moderngl.Framebuffer:
@@ -419,7 +426,7 @@ class LodRenderer:
 
     # ------------------------------------------------------------------ per frame
     def _lists_by_species(self, lists, n_levels):
-        """For each level, per species (indices, fade, side) — numpy sort/split, no instance loop."""
+        """Per level, per species (indices, fade, side): numpy sort/split, no instance loop."""
         out = []
         for dl in lists:
             sp = self.species_of[dl.indices]
@@ -544,7 +551,12 @@ class LodRenderer:
         self.shadow_tex.use(U_SHADOW)
         self.irr_tex.use(U_IRR)
         tris = 0
-        for prog in (self.prog_mesh, self.prog_terrain, self.prog_imp, *self.prog_mesh_prt.values()):
+        for prog in (
+            self.prog_mesh,
+            self.prog_terrain,
+            self.prog_imp,
+            *self.prog_mesh_prt.values(),
+        ):
             self._frame_uniforms(prog, clip, eye, flags, use_shadows)
         if self.terrain_vbo is not None:
             ctx.disable(moderngl.CULL_FACE)
@@ -616,10 +628,39 @@ class LodRenderer:
         _u(prog, "u_color_tex", U_COLOR)
         _u(prog, "u_normal_tex", U_NORMAL)
 
+    def _draw_prt(self, g: _SpeciesGPU, si: int, idx: np.ndarray, stream: _Stream, flags) -> int:
+        """Level 0 with PRT: this frame's level-0 instances' environments, in draw order."""
+        from lumifolia.render.environment import instance_env_texels
+        from lumifolia.render.resources import flat_texture
+
+        mg, order = g.prt
+        local = idx - self.offsets[si]
+        env = self.scene.env_sh.get(g.name) if self.scene.env_sh else None
+        texels = instance_env_texels(
+            self.world_from_object[idx], self.scene.sky, order, None if env is None else env[local]
+        )
+        env_tex = flat_texture(self.ctx, texels)
+        try:
+            prog = self.prog_mesh_prt[order]
+            mg.transfer_tex.use(U_TRANSFER)
+            env_tex.use(U_ENV)
+            _u(prog, "u_transfer", U_TRANSFER)
+            _u(prog, "u_env", U_ENV)
+            _u(prog, "u_instance_base", 0)
+            return self._draw_mesh(g, 0, idx.size, stream, flags, prog)
+        finally:
+            env_tex.release()
+
     def _draw_mesh(
-        self, g: _SpeciesGPU, level: int, count: int, stream: _Stream, flags: FrameFlags
+        self,
+        g: _SpeciesGPU,
+        level: int,
+        count: int,
+        stream: _Stream,
+        flags: FrameFlags,
+        prog: moderngl.Program | None = None,
     ) -> int:
-        prog, ctx, tris = self.prog_mesh, self.ctx, 0
+        prog, ctx, tris = prog or self.prog_mesh, self.ctx, 0
         for p in g.levels[level]:
             m = p.material
             _u(prog, "u_base_color", tuple(float(x) for x in np.asarray(m.base_color)[:3]))

@@ -111,8 +111,8 @@ def select_lod(size_px: np.ndarray, settings: LodSettings = LodSettings()) -> Lo
     lb = np.log1p(settings.band)
     level = np.zeros(s.shape, np.int32)
     fade = np.zeros(s.shape, np.float64)
-    for k, lt in enumerate(np.log(np.asarray(edges, np.float64))):  # a few edges, not instances
-        level += logs < lt - lb  # fully past edge k: at least level k+1
+    for lt in np.log(np.asarray(edges, np.float64)):  # a few edges, not instances
+        level += logs < lt - lb  # fully past this edge: one level coarser
         if lb > 0:
             in_band = (logs >= lt - lb) & (logs < lt + lb)
             fade = np.where(in_band, _smoothstep((lt + lb - logs) / (2 * lb)), fade)

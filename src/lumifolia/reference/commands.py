@@ -36,6 +36,14 @@ def register(subparsers) -> None:
     p.add_argument(
         "--variant", default=None, help="Mitsuba variant (default: llvm_ad_rgb, else scalar_rgb)"
     )
+    p.add_argument(
+        "--set",
+        dest="render_set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a RenderSettings field for our renders, e.g. --set prt=false (repeatable)",
+    )
     add_json_flag(p)
     set_handler(p, _run, _format)
 
@@ -69,6 +77,7 @@ def _run(args: argparse.Namespace) -> dict:
         raise LumifoliaError(
             "--spp, --spp-per-pass and --max-depth must be ≥ 1, --width/--height ≥ 8"
         )
+    settings = _parse_settings(args.render_set)
     scene = load_compare_scene(args.scene)
     return compare(
         scene,
@@ -81,7 +90,23 @@ def _run(args: argparse.Namespace) -> dict:
         max_depth=args.max_depth,
         progress=not args.json,
         variant=args.variant,
+        render_settings=settings,
     )
+
+
+def _parse_settings(items: list[str]) -> dict:
+    import json
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise LumifoliaError(f"--set wants KEY=VALUE, got {item!r}")
+        try:
+            out[key] = json.loads(value.lower() if value.lower() in ("true", "false") else value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
 
 
 def _format(r: dict) -> str:

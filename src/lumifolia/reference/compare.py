@@ -26,16 +26,21 @@ MODES = ("full", "baseline")
 
 
 def default_renderer(
-    scene: Scene, camera: Camera, width: int, height: int, mode: str
+    scene: Scene, camera: Camera, width: int, height: int, mode: str, **settings
 ) -> np.ndarray:
-    """Our renderer (``lumifolia.render.render_scene``) in ``mode`` full or baseline."""
+    """Our renderer (``lumifolia.render.render_scene``) in ``mode`` full or baseline.
+
+    ``settings`` are further RenderSettings fields (ablations: ``prt=False``, ``shadows=False``).
+    """
     try:
         from lumifolia.render import RenderSettings, render_scene
     except ImportError as exc:
         raise LumifoliaError(f"the real-time renderer is not available ({exc})") from exc
-    return np.asarray(
-        render_scene(scene, camera, width, height, RenderSettings(mode=mode)), np.float32
-    )
+    try:
+        rs = RenderSettings(mode=mode, **settings)
+    except TypeError as exc:
+        raise LumifoliaError(f"unknown render setting: {exc}") from exc
+    return np.asarray(render_scene(scene, camera, width, height, rs), np.float32)
 
 
 def _png(path: Path, rgb01: np.ndarray) -> None:
@@ -70,6 +75,41 @@ def side_by_side(path: Path, panels: list[tuple[str, np.ndarray]], scale: int = 
         fig.save(tmp, format="PNG")
 
 
+def pixel_directions(camera: Camera, width: int, height: int) -> np.ndarray:
+    """World direction through each pixel centre of a pinhole camera, (H, W, 3)."""
+    eye = np.asarray(camera.eye, np.float64)
+    fwd = np.asarray(camera.target, np.float64) - eye
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, np.asarray(camera.up, np.float64))
+    if np.linalg.norm(right) < 1e-9:
+        right = np.cross(fwd, [0.0, 0.0, -1.0] if abs(fwd[2]) < 0.9 else [1.0, 0.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    t = np.tan(np.radians(camera.fov_y_deg) / 2)
+    x = (2 * (np.arange(width) + 0.5) / width - 1) * t * width / height
+    y = (1 - 2 * (np.arange(height) + 0.5) / height) * t
+    d = fwd + x[None, :, None] * right + y[:, None, None] * up
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def sun_disk_pixels(scene: Scene, camera: Camera, mask: np.ndarray) -> np.ndarray:
+    """Sky pixels around the sun's disk (bool (H, W)).
+
+    The reference's sun is a delta light (invisible to the camera) while our renderer draws
+    its disk; those few pixels would dominate relMSE, so the comparison leaves them out.
+    """
+    sun = scene.sky.sun
+    h, w = mask.shape
+    if sun is None:
+        return np.zeros((h, w), bool)
+    d = pixel_directions(camera, w, h)
+    s = np.asarray(sun.direction, np.float64)
+    s /= np.linalg.norm(s)
+    pixel_angle = np.radians(camera.fov_y_deg) / h
+    radius = max(4.0 * float(sun.angular_radius), 3.0 * pixel_angle)
+    return (d @ s > np.cos(radius)) & (mask == 0)
+
+
 def image_metrics(test: np.ndarray, ref: np.ndarray, mask: np.ndarray) -> dict:
     """All numbers for one image against the reference."""
     flip_l, map_l = M.flip_ldr(test, ref)
@@ -99,8 +139,12 @@ def compare(
     max_depth: int = 16,
     progress: bool = True,
     variant: str | None = None,
+    render_settings: dict | None = None,
 ) -> dict:
-    """Render everything, write the files into ``out_dir`` and return the metrics dict."""
+    """Render everything, write the files into ``out_dir`` and return the metrics dict.
+
+    ``render_settings`` (e.g. ``{"prt": False}``) go to the default renderer in both modes.
+    """
     import mitsuba as mi
 
     from lumifolia.reference.mitsuba_export import export_scene
@@ -111,7 +155,11 @@ def compare(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     cam = resolve_camera(scene, camera)
-    renderer = renderer or default_renderer
+    if renderer is None:
+        extra = dict(render_settings or {})
+
+        def renderer(s, c, w, h, mode):
+            return default_renderer(s, c, w, h, mode, **extra)
 
     ref = render_reference(
         scene,
@@ -158,11 +206,17 @@ def compare(
         "spp": ref.spp,
         "variant": ref.variant,
         "reference_key": ref.key,
+        "render_settings": dict(render_settings or {}),
     }
+    sun_px = sun_disk_pixels(scene, cam, mask)
+    originals = dict(images)
+    for mode in MODES:
+        images[mode] = np.where(sun_px[..., None], ref.image, images[mode]).astype(np.float32)
+    result["sun_pixels_excluded"] = int(sun_px.sum())
     exposure = M.reference_exposure(ref.image)
     panels = []
     for mode in ("baseline", "full"):
-        write_exr(files[mode], images[mode])
+        write_exr(files[mode], originals[mode])
         m = image_metrics(images[mode], ref.image, mask)
         _png(files[f"flip_{mode}"], _magma(m["flip_map"]))
         result[f"flip_{mode}"] = m["flip"]

@@ -54,7 +54,7 @@ def instance_env_texels(
     order: int,
     local_env: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Texels (N·2·n², 4) of the env texture: per instance n² residual, then n² total coeffs."""
+    """Records (N, 2·n², 4) of the env texture: per instance n² residual, then n² total coeffs."""
     m = np.asarray(world_from_object, np.float64).reshape(-1, 4, 4)
     n = m.shape[0]
     if local_env is not None:
@@ -75,7 +75,7 @@ def instance_env_texels(
     texels = np.zeros((n, 2 * order * order, 4), np.float32)
     texels[:, : order * order, :3] = res
     texels[:, order * order :, :3] = tot
-    return texels.reshape(-1, 4)
+    return texels
 
 
 def ambient_irradiance(sky: SkyLight) -> np.ndarray:

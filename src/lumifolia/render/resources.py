@@ -28,11 +28,18 @@ INSTANCE_FORMAT = "4f 4f 4f 4f/i"
 INSTANCE_ATTRS = ("i_m0", "i_m1", "i_m2", "i_m3")
 
 
-def flat_texture(ctx: moderngl.Context, texels: np.ndarray) -> moderngl.Texture:
-    """RGBA32F texture holding ``texels`` (N, 4) row by row, FLAT_WIDTH wide (see fetch_linear)."""
-    t = np.ascontiguousarray(texels, np.float32).reshape(-1, 4)
+def flat_texture(ctx: moderngl.Context, texels: np.ndarray, record: int = 1) -> moderngl.Texture:
+    """RGBA32F texture holding ``texels`` (N, 4) row by row (see fetch_linear / flat_coord).
+
+    The width is a multiple of ``record`` (≤ FLAT_WIDTH) so records of that many texels never
+    straddle two rows.
+    """
+    t = np.asarray(texels, np.float32)
+    if t.ndim == 3:  # (records, texels per record, 4)
+        record = t.shape[1]
+    t = np.ascontiguousarray(t).reshape(-1, 4)
     n = max(t.shape[0], 1)
-    width = min(FLAT_WIDTH, n)
+    width = min(max(FLAT_WIDTH // record, 1) * record, -(-n // record) * record)
     height = -(-n // width)
     padded = np.zeros((width * height, 4), np.float32)
     padded[: t.shape[0]] = t
@@ -45,13 +52,13 @@ def flat_texture(ctx: moderngl.Context, texels: np.ndarray) -> moderngl.Texture:
 
 
 def transfer_texels(shadowed: np.ndarray, interreflected: np.ndarray | None) -> np.ndarray:
-    """Per vertex, side, coefficient: (interreflected rgb, shadowed) → (V·2·n², 4)."""
+    """Per vertex, side, coefficient: (interreflected rgb, shadowed) → (V, 2·n², 4) records."""
     v, sides, n2 = shadowed.shape
     out = np.zeros((v, sides, n2, 4), np.float32)
     out[..., 3] = shadowed
     if interreflected is not None:
         out[..., :3] = interreflected
-    return out.reshape(-1, 4)
+    return out.reshape(v, sides * n2, 4)
 
 
 def unshadowed_transfer(normals: np.ndarray, order: int) -> np.ndarray:

@@ -1,16 +1,25 @@
 """Scenes: scene files (TOML), placement of instances, the built-in scenes.
 
-    load_scene(path) -> Scene        validated scene file (errors name field and line)
-    default_scene() -> Scene         the built-in meadow under the shipped real sky
-    shipped_scene_path(name)         "meadow", "forest_100k", "grove"
+load_scene(path) -> Scene        validated scene file (errors name field and line)
+default_scene() -> Scene         the built-in meadow under the shipped real sky
+shipped_scene_path(name)         "meadow", "forest_100k", "grove"
 """
 
 from __future__ import annotations
 
 from lumifolia.scene.types import Camera, PlacedSpecies, Scene, Terrain
 
-__all__ = ["Camera", "PlacedSpecies", "Scene", "Terrain", "default_scene", "default_scene_path", "load_scene",
-           "shipped_scene_path", "uniform_sky"]
+__all__ = [
+    "Camera",
+    "PlacedSpecies",
+    "Scene",
+    "Terrain",
+    "default_scene",
+    "default_scene_path",
+    "load_scene",
+    "shipped_scene_path",
+    "uniform_sky",
+]
 
 
 def __getattr__(name: str):

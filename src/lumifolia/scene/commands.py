@@ -1,4 +1,4 @@
-"""``lumifolia scene ...``: info, stats (local environments + clustering), plot (error vs threshold)."""
+"""``lumifolia scene``: info, stats (local environments + clustering), plot (error vs threshold)."""
 
 from __future__ import annotations
 
@@ -25,14 +25,24 @@ def _info(args: argparse.Namespace) -> dict:
         "scene": s.name,
         "source": s.source,
         "instances": s.n_instances,
-        "species": {ps.name: {"instances": ps.count, "triangles": ps.model.n_triangles} for ps in s.species},
-        "terrain": None if t is None else {
-            "grid": list(t.heights.shape), "spacing_m": t.spacing, "extent_m": list(terrain_extent(t)),
+        "species": {
+            ps.name: {"instances": ps.count, "triangles": ps.model.n_triangles} for ps in s.species
+        },
+        "terrain": None
+        if t is None
+        else {
+            "grid": list(t.heights.shape),
+            "spacing_m": t.spacing,
+            "extent_m": list(terrain_extent(t)),
             "height_range_m": [float(t.heights.min()), float(t.heights.max())],
         },
-        "sun": None if s.sky.sun is None else {"direction": s.sky.sun.direction,
-                                                "irradiance": s.sky.sun.irradiance},
-        "cameras": {n: {"eye": c.eye, "target": c.target, "fov_y_deg": c.fov_y_deg} for n, c in s.cameras.items()},
+        "sun": None
+        if s.sky.sun is None
+        else {"direction": s.sky.sun.direction, "irradiance": s.sky.sun.irradiance},
+        "cameras": {
+            n: {"eye": c.eye, "target": c.target, "fov_y_deg": c.fov_y_deg}
+            for n, c in s.cameras.items()
+        },
     }
 
 
@@ -40,8 +50,16 @@ def _stats(args: argparse.Namespace) -> dict:
     from lumifolia.envlight import prepare_scene_lighting
 
     s = _load(args.scene)
-    r = prepare_scene_lighting(s, order=args.order, threshold=args.threshold, n_dirs=args.directions,
-                               mode=args.geometry, progress=not args.json)
+    r = prepare_scene_lighting(
+        s,
+        order=args.order,
+        threshold=args.threshold,
+        n_dirs=args.directions,
+        mode=args.geometry,
+        progress=not args.json,
+        feature_weight=args.feature_weight,
+        criterion=args.criterion,
+    )
     return r.stats
 
 
@@ -56,18 +74,25 @@ def _plot(args: argparse.Namespace) -> dict:
     from lumifolia.envlight.prepare import compute_local_environments, evaluate, instance_positions
 
     s = _load(args.scene)
-    env, secs, _, _ = compute_local_environments(s, args.order, args.directions, args.geometry,
-                                                 progress=not args.json)
+    env, secs, _, _ = compute_local_environments(
+        s, args.order, args.directions, args.geometry, progress=not args.json
+    )
     pos = instance_positions(s)
     thresholds = sorted({float(t) for t in args.thresholds.split(",")}, reverse=True)
     rows = []
     for th in thresholds:
         t0 = time.perf_counter()
-        cl = cluster_environments(pos, env, th)
-        rec = interpolate_environments(cl, pos)
-        rows.append({"threshold": th, "clusters": cl.n_clusters,
-                     "storage_ratio": cl.storage_bytes() / max(env.size * 4, 1), **evaluate(env, rec),
-                     "seconds_clustering": time.perf_counter() - t0})
+        cl = cluster_environments(pos, env, th, args.criterion, feature_weight=args.feature_weight)
+        rec = interpolate_environments(cl, pos, labels=cl.labels)
+        rows.append(
+            {
+                "threshold": th,
+                "clusters": cl.n_clusters,
+                "storage_ratio": cl.storage_bytes() / max(env.size * 4, 1),
+                **evaluate(env, rec),
+                "seconds_clustering": time.perf_counter() - t0,
+            }
+        )
     import matplotlib
 
     matplotlib.use("Agg")
@@ -75,7 +100,12 @@ def _plot(args: argparse.Namespace) -> dict:
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
     th = np.array([r["threshold"] for r in rows])
-    ax.plot(th, [100 * r["irradiance_rel_error_mean"] for r in rows], "o-", label="mean irradiance error (%)")
+    ax.plot(
+        th,
+        [100 * r["irradiance_rel_error_mean"] for r in rows],
+        "o-",
+        label="mean irradiance error (%)",
+    )
     ax.plot(th, [100 * r["sh_rel_error_mean"] for r in rows], "s--", label="mean SH L2 error (%)")
     ax.set_xlabel("cluster error threshold")
     ax.set_ylabel("error (%)")
@@ -90,15 +120,40 @@ def _plot(args: argparse.Namespace) -> dict:
     with atomic_path(out) as tmp:
         fig.savefig(tmp, format=out.suffix.lstrip(".") or "png")
     plt.close(fig)
-    return {"scene": s.name, "instances": len(pos), "out": out, "seconds_local_env": secs, "points": rows}
+    return {
+        "scene": s.name,
+        "instances": len(pos),
+        "out": out,
+        "seconds_local_env": secs,
+        "points": rows,
+    }
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scene", nargs="?", default=None, help="scene file or shipped scene name (default: meadow)")
+    p.add_argument(
+        "scene", nargs="?", default=None, help="scene file or shipped scene name (default: meadow)"
+    )
     p.add_argument("--order", type=int, default=5, help="SH order (default 5)")
     p.add_argument("--directions", type=int, default=128, help="rays per instance (default 128)")
-    p.add_argument("--geometry", choices=["auto", "proxy", "full"], default="auto",
-                   help="neighbour geometry: crown proxies, full meshes, or auto (full if small)")
+    p.add_argument(
+        "--geometry",
+        choices=["auto", "proxy", "full"],
+        default="auto",
+        help="neighbour geometry: crown proxies, full meshes, or auto (full if small)",
+    )
+    p.add_argument(
+        "--criterion",
+        choices=["max", "mean"],
+        default="max",
+        help="cluster error: largest or mean member error (default max)",
+    )
+    p.add_argument(
+        "--feature-weight",
+        type=_positive,
+        default=100.0,
+        help="weight of log-irradiance features against position (metres/50) when splitting; "
+        "0 = position only (a BSP tree, no per-instance index)",
+    )
     add_json_flag(p)
 
 
@@ -115,7 +170,9 @@ def _positive(text: str) -> float:
 def register(subparsers) -> None:
     from lumifolia.envlight.prepare import DEFAULT_THRESHOLD
 
-    scene = subparsers.add_parser("scene", help="scene files: info, local-environment statistics, plots")
+    scene = subparsers.add_parser(
+        "scene", help="scene files: info, local-environment statistics, plots"
+    )
     sub = scene.add_subparsers(dest="scene_command", metavar="SUBCOMMAND")
 
     info = sub.add_parser("info", help="what a scene holds")
@@ -125,15 +182,20 @@ def register(subparsers) -> None:
 
     stats = sub.add_parser("stats", help="local environments + clustering: counts, errors, timings")
     _common(stats)
-    stats.add_argument("--threshold", type=_positive, default=DEFAULT_THRESHOLD,
-                       help=f"cluster error threshold (default {DEFAULT_THRESHOLD})")
+    stats.add_argument(
+        "--threshold",
+        type=_positive,
+        default=DEFAULT_THRESHOLD,
+        help=f"cluster error threshold (default {DEFAULT_THRESHOLD})",
+    )
     set_handler(stats, _stats)
 
     plot = sub.add_parser("plot", help="plot error and cluster count against the threshold")
     _common(plot)
     plot.add_argument("--out", required=True, help="image file to write (.png)")
-    plot.add_argument("--thresholds", default="0.2,0.1,0.05,0.03,0.02,0.01,0.005",
-                      help="comma-separated thresholds")
+    plot.add_argument(
+        "--thresholds", default="0.3,0.2,0.1,0.07,0.05,0.03,0.02", help="comma-separated thresholds"
+    )
     set_handler(plot, _plot)
 
     def _no_sub(args: argparse.Namespace) -> None:

@@ -29,14 +29,21 @@ SkyLoader = Callable[[dict], SkyLight]
 # --- skies -----------------------------------------------------------------------------
 
 
-def uniform_sky(radiance: Any, order: int = 5, sun: Sun | None = None, height: int = 32) -> SkyLight:
+def uniform_sky(
+    radiance: Any, order: int = 5, sun: Sun | None = None, height: int = 32
+) -> SkyLight:
     """A constant-radiance sky (furnace / analytic cases), optionally with a sun."""
     from lumifolia import sh
 
     rgb = np.broadcast_to(np.asarray(radiance, np.float32), (3,))
     img = np.ones((height, 2 * height, 3), np.float32) * rgb
-    return SkyLight(sun=sun, residual=img, sh=sh.project_equirect(img, order).astype(np.float32),
-                    sh_order=order, meta={"kind": "uniform"})
+    return SkyLight(
+        sun=sun,
+        residual=img,
+        sh=sh.project_equirect(img, order).astype(np.float32),
+        sh_order=order,
+        meta={"kind": "uniform"},
+    )
 
 
 def _sky(v: Validator, t: dict, base: Path, sky_loader: SkyLoader | None) -> SkyLight:
@@ -52,8 +59,12 @@ def _sky(v: Validator, t: dict, base: Path, sky_loader: SkyLoader | None) -> Sky
     elif "physical" in t:
         ph = v.get(t, p, "physical", dict)
         pp = p + ("physical",)
-        v.check_keys(ph, pp, {"latitude", "longitude", "time", "turbidity", "altitude", "ground_albedo"},
-                     {"latitude", "longitude", "time"})
+        v.check_keys(
+            ph,
+            pp,
+            {"latitude", "longitude", "time", "turbidity", "altitude", "ground_albedo"},
+            {"latitude", "longitude", "time"},
+        )
         spec["physical"] = {
             "latitude": v.get(ph, pp, "latitude", float, low=-90, high=90),
             "longitude": v.get(ph, pp, "longitude", float, low=-180, high=180),
@@ -67,14 +78,19 @@ def _sky(v: Validator, t: dict, base: Path, sky_loader: SkyLoader | None) -> Sky
         if "sun" in t:
             s = v.get(t, p, "sun", dict)
             sp = p + ("sun",)
-            v.check_keys(s, sp, {"direction", "irradiance", "angular_radius"}, {"direction", "irradiance"})
+            v.check_keys(
+                s, sp, {"direction", "irradiance", "angular_radius"}, {"direction", "irradiance"}
+            )
             d = np.asarray(v.get(s, sp, "direction", "vec", length=3))
             if np.linalg.norm(d) < 1e-9:
                 raise v.error(sp + ("direction",), "must not be zero")
             r = v.get(s, sp, "angular_radius", float, 0.00465, low=1e-5, high=0.5)
-            spec["sun"] = Sun(direction=d / np.linalg.norm(d),
-                              irradiance=np.asarray(v.get(s, sp, "irradiance", "vec", length=3), np.float32),
-                              angular_radius=r, solid_angle=2 * np.pi * (1 - np.cos(r)))
+            spec["sun"] = Sun(
+                direction=d / np.linalg.norm(d),
+                irradiance=np.asarray(v.get(s, sp, "irradiance", "vec", length=3), np.float32),
+                angular_radius=r,
+                solid_angle=2 * np.pi * (1 - np.cos(r)),
+            )
     else:
         v.get(t, p, "default", bool)
     loader = sky_loader or load_sky_spec
@@ -108,8 +124,21 @@ def _terrain(v: Validator, t: dict, base: Path) -> Terrain:
     from lumifolia import terrain as ter
 
     p = ("terrain",)
-    v.check_keys(t, p, {"file", "procedural", "flat", "window", "spacing", "height_scale",
-                        "vertical_exaggeration", "color_map", "origin"})
+    v.check_keys(
+        t,
+        p,
+        {
+            "file",
+            "procedural",
+            "flat",
+            "window",
+            "spacing",
+            "height_scale",
+            "vertical_exaggeration",
+            "color_map",
+            "origin",
+        },
+    )
     kinds = [k for k in ("file", "procedural", "flat") if k in t]
     if len(kinds) != 1:
         raise v.error(p, "give exactly one of file, procedural, flat")
@@ -119,11 +148,13 @@ def _terrain(v: Validator, t: dict, base: Path) -> Terrain:
         cmap = v.file(t, p, "color_map", base, None)
         origin = v.get(t, p, "origin", "vec", None, length=2)
         return ter.load_terrain(
-            f, window=None if window is None else tuple(int(w) for w in window),
+            f,
+            window=None if window is None else tuple(int(w) for w in window),
             spacing=v.get(t, p, "spacing", float, None, low=1e-6),
             height_scale=v.get(t, p, "height_scale", float, 1.0),
             vertical_exaggeration=v.get(t, p, "vertical_exaggeration", float, 1.0, low=0.0),
-            color_map=cmap, origin=None if origin is None else tuple(origin),
+            color_map=cmap,
+            origin=None if origin is None else tuple(origin),
         )
     if "procedural" in t:
         pt = v.get(t, p, "procedural", dict)
@@ -141,9 +172,16 @@ def _terrain(v: Validator, t: dict, base: Path) -> Terrain:
     fp = p + ("flat",)
     v.check_keys(ft, fp, {"size", "spacing", "albedo"})
     alb = ft.get("albedo", 0.2)
-    alb = v.get(ft, fp, "albedo", "vec", length=3) if isinstance(alb, list) else v.get(ft, fp, "albedo", float, 0.2)
-    return ter.flat_terrain(v.get(ft, fp, "size", float, 100.0, low=1.0),
-                            v.get(ft, fp, "spacing", float, 10.0, low=0.05), np.asarray(alb, np.float32))
+    alb = (
+        v.get(ft, fp, "albedo", "vec", length=3)
+        if isinstance(alb, list)
+        else v.get(ft, fp, "albedo", float, 0.2)
+    )
+    return ter.flat_terrain(
+        v.get(ft, fp, "size", float, 100.0, low=1.0),
+        v.get(ft, fp, "spacing", float, 10.0, low=0.05),
+        np.asarray(alb, np.float32),
+    )
 
 
 # --- species ---------------------------------------------------------------------------
@@ -155,10 +193,14 @@ def load_model_spec(spec: dict) -> PlantModel:
 
     if "file" in spec:
         return plants.load_plant(spec["file"], **spec.get("params", {}))
-    return plants.build_species(spec["procedural"], seed=spec.get("seed", 0), **spec.get("params", {}))
+    return plants.build_species(
+        spec["procedural"], seed=spec.get("seed", 0), **spec.get("params", {})
+    )
 
 
-def _species(v: Validator, t: dict, base: Path, model_loader: ModelLoader | None) -> dict[str, tuple[PlantModel, dict]]:
+def _species(
+    v: Validator, t: dict, base: Path, model_loader: ModelLoader | None
+) -> dict[str, tuple[PlantModel, dict]]:
     out: dict[str, tuple[PlantModel, dict]] = {}
     if not t:
         raise v.error(("species",), "at least one species is needed")
@@ -170,14 +212,20 @@ def _species(v: Validator, t: dict, base: Path, model_loader: ModelLoader | None
         kinds = [k for k in ("procedural", "file") if k in st]
         if len(kinds) != 1:
             raise v.error(p, "give exactly one of procedural (a species name) or file")
-        spec: dict[str, Any] = {"name": name, "seed": v.get(st, p, "seed", int, 0),
-                                "params": v.get(st, p, "params", dict, {})}
+        spec: dict[str, Any] = {
+            "name": name,
+            "seed": v.get(st, p, "seed", int, 0),
+            "params": v.get(st, p, "params", dict, {}),
+        }
         if "file" in st:
             spec["file"] = v.file(st, p, "file", base)
         else:
             spec["procedural"] = v.get(st, p, "procedural", str)
-        extra = {"scale": v.get(st, p, "scale", float, 1.0, low=1e-6),
-                 "opacity": v.get(st, p, "opacity", float, None, low=0.0, high=1.0), "spec": spec}
+        extra = {
+            "scale": v.get(st, p, "scale", float, 1.0, low=1e-6),
+            "opacity": v.get(st, p, "opacity", float, None, low=0.0, high=1.0),
+            "spec": spec,
+        }
         try:
             model = (model_loader or load_model_spec)(spec)
         except LumifoliaError as exc:
@@ -194,7 +242,7 @@ def _species(v: Validator, t: dict, base: Path, model_loader: ModelLoader | None
 
 
 def _read_table(v: Validator, path: Path, fpath: tuple) -> dict[str, np.ndarray | list]:
-    """CSV (or Parquet with pyarrow) with columns species, x, z and optional rotation (degrees), scale."""
+    """CSV (or Parquet, with pyarrow): columns species, x, z and optional rotation (°), scale."""
     if path.suffix.lower() == ".parquet":
         try:
             import pyarrow.parquet as pq
@@ -219,13 +267,23 @@ def _read_table(v: Validator, path: Path, fpath: tuple) -> dict[str, np.ndarray 
     cols = set(tab)
     missing = {"species", "x", "z"} - cols
     if missing:
-        raise InputFileError(path, f"missing column(s) {', '.join(sorted(missing))} (need species, x, z[, rotation, scale])")
+        raise InputFileError(
+            path,
+            f"missing column(s) {', '.join(sorted(missing))} "
+            "(need species, x, z[, rotation, scale])",
+        )
     unknown = cols - {"species", "x", "z", "rotation", "scale"}
     if unknown:
         raise InputFileError(path, f"unknown column(s) {', '.join(sorted(unknown))}")
     n = len(rows)
-    out = {"species": [], "x": np.empty(n), "z": np.empty(n), "rotation": np.zeros(n), "scale": np.ones(n),
-           "line": np.arange(n) + first_line}
+    out = {
+        "species": [],
+        "x": np.empty(n),
+        "z": np.empty(n),
+        "rotation": np.zeros(n),
+        "scale": np.ones(n),
+        "line": np.arange(n) + first_line,
+    }
     for i, row in enumerate(rows):
         out["species"].append(str(row["species"]).strip())
         for col in ("x", "z", "rotation", "scale"):
@@ -237,9 +295,13 @@ def _read_table(v: Validator, path: Path, fpath: tuple) -> dict[str, np.ndarray 
             try:
                 fv = float(val)
             except ValueError as exc:
-                raise InputFileError(path, f"line {i + first_line}: column {col}: not a number ({val!r})") from exc
+                raise InputFileError(
+                    path, f"line {i + first_line}: column {col}: not a number ({val!r})"
+                ) from exc
             if not np.isfinite(fv) or (col == "scale" and fv <= 0):
-                raise InputFileError(path, f"line {i + first_line}: column {col}: invalid value {val!r}")
+                raise InputFileError(
+                    path, f"line {i + first_line}: column {col}: invalid value {val!r}"
+                )
             out[col][i] = fv
     return out
 
@@ -257,16 +319,37 @@ def _region_mask(v: Validator, g: dict, gp: tuple, xz: np.ndarray) -> np.ndarray
     return mask
 
 
-def _generate(v: Validator, g: dict, gp: tuple, terrain: Terrain, species: dict, placed: list) -> dict:
+def _generate(
+    v: Validator, g: dict, gp: tuple, terrain: Terrain, species: dict, placed: list
+) -> dict:
     from scipy.spatial import cKDTree
 
     from lumifolia.terrain import slope_degrees, terrain_extent
 
-    v.check_keys(g, gp, {"species", "density", "count", "spacing", "scale", "max_slope", "seed", "rect",
-                         "center", "radius", "inner_radius", "clearance"}, {"species", "spacing"})
+    v.check_keys(
+        g,
+        gp,
+        {
+            "species",
+            "density",
+            "count",
+            "spacing",
+            "scale",
+            "max_slope",
+            "seed",
+            "rect",
+            "center",
+            "radius",
+            "inner_radius",
+            "clearance",
+        },
+        {"species", "spacing"},
+    )
     name = v.get(g, gp, "species", str)
     if name not in species:
-        raise v.error(gp + ("species",), f"unknown species {name!r} (declared: {', '.join(species)})")
+        raise v.error(
+            gp + ("species",), f"unknown species {name!r} (declared: {', '.join(species)})"
+        )
     spacing = v.get(g, gp, "spacing", float, low=0.01)
     ex = terrain_extent(terrain)
     rect = v.get(g, gp, "rect", "vec", None, length=4)
@@ -274,7 +357,12 @@ def _generate(v: Validator, g: dict, gp: tuple, terrain: Terrain, species: dict,
         rect = list(ex)
     if rect[0] >= rect[1] or rect[2] >= rect[3]:
         raise v.error(gp + ("rect",), "expected [x_min, x_max, z_min, z_max] with min < max")
-    if rect[0] < ex[0] - 1e-6 or rect[1] > ex[1] + 1e-6 or rect[2] < ex[2] - 1e-6 or rect[3] > ex[3] + 1e-6:
+    if (
+        rect[0] < ex[0] - 1e-6
+        or rect[1] > ex[1] + 1e-6
+        or rect[2] < ex[2] - 1e-6
+        or rect[3] > ex[3] + 1e-6
+    ):
         raise v.error(gp + ("rect",), f"region {rect} reaches off the terrain {list(ex)}")
     seed = v.get(g, gp, "seed", int, 0)
     max_slope = v.get(g, gp, "max_slope", float, 90.0, low=0.0, high=90.0)
@@ -321,11 +409,18 @@ def _generate(v: Validator, g: dict, gp: tuple, terrain: Terrain, species: dict,
     if sc[0] <= 0 or sc[1] < sc[0]:
         raise v.error(gp + ("scale",), "expected [min, max] with 0 < min ≤ max")
     n = len(pts)
-    return {"species": [name] * n, "x": pts[:, 0], "z": pts[:, 1], "rotation": rng.uniform(0, 360, n),
-            "scale": rng.uniform(sc[0], sc[1], n)}
+    return {
+        "species": [name] * n,
+        "x": pts[:, 0],
+        "z": pts[:, 1],
+        "rotation": rng.uniform(0, 360, n),
+        "scale": rng.uniform(sc[0], sc[1], n),
+    }
 
 
-def _instances(v: Validator, t: dict, base: Path, terrain: Terrain | None, species: dict) -> dict[str, list]:
+def _instances(
+    v: Validator, t: dict, base: Path, terrain: Terrain | None, species: dict
+) -> dict[str, list]:
     p = ("instances",)
     v.check_keys(t, p, {"table", "generate"})
     per: dict[str, list] = {name: [] for name in species}
@@ -341,8 +436,11 @@ def _instances(v: Validator, t: dict, base: Path, terrain: Terrain | None, speci
         if off.any():
             i = int(np.argmax(off))
             if table_path is not None:
-                raise InputFileError(table_path, f"line {int(block['line'][i])}: instance at x={x[i]:g}, "
-                                     f"z={z[i]:g} is off the terrain (from {where[0]}.{where[1]})")
+                raise InputFileError(
+                    table_path,
+                    f"line {int(block['line'][i])}: instance at x={x[i]:g}, "
+                    f"z={z[i]:g} is off the terrain (from {where[0]}.{where[1]})",
+                )
             raise v.error(where, f"instance at x={x[i]:g}, z={z[i]:g} is off the terrain")
         names = np.asarray(block["species"], dtype=object)
         for name in dict.fromkeys(block["species"]):
@@ -350,13 +448,20 @@ def _instances(v: Validator, t: dict, base: Path, terrain: Terrain | None, speci
                 i = int(np.argmax(names == name))
                 line = int(block["line"][i]) if "line" in block else None
                 if table_path is not None:
-                    raise InputFileError(table_path, f"line {line}: unknown species {name!r} "
-                                         f"(declared: {', '.join(species)})")
+                    raise InputFileError(
+                        table_path,
+                        f"line {line}: unknown species {name!r} (declared: {', '.join(species)})",
+                    )
                 raise v.error(where, f"unknown species {name!r}")
             sel = names == name
             base_scale = species[name][1]["scale"]
-            m = instance_transforms(x[sel], y[sel], z[sel], np.radians(np.asarray(block["rotation"])[sel]),
-                                    np.asarray(block["scale"])[sel] * base_scale)
+            m = instance_transforms(
+                x[sel],
+                y[sel],
+                z[sel],
+                np.radians(np.asarray(block["rotation"])[sel]),
+                np.asarray(block["scale"])[sel] * base_scale,
+            )
             per[name].append(m)
         placed.append(np.stack([x, z], 1))
 
@@ -383,7 +488,9 @@ def _cameras(v: Validator, t: dict, terrain: Terrain | None) -> dict[str, Camera
         p = ("cameras", name)
         if not isinstance(ct, dict):
             raise v.error(p, "expected a table")
-        v.check_keys(ct, p, {"eye", "target", "fov", "eye_height", "near", "far"}, {"eye", "target"})
+        v.check_keys(
+            ct, p, {"eye", "target", "fov", "eye_height", "near", "far"}, {"eye", "target"}
+        )
         eye = np.asarray(v.get(ct, p, "eye", "vec"), np.float64)
         eh = v.get(ct, p, "eye_height", float, None, low=0.0)
         if len(eye) == 2:  # [x, z]: stand on the terrain at eye_height
@@ -398,17 +505,27 @@ def _cameras(v: Validator, t: dict, terrain: Terrain | None) -> dict[str, Camera
         target = np.asarray(v.get(ct, p, "target", "vec", length=3), np.float64)
         if np.linalg.norm(target - eye) < 1e-9:
             raise v.error(p + ("target",), "target equals eye")
-        out[name] = Camera(name=name, eye=eye, target=target, fov_y_deg=v.get(ct, p, "fov", float, 50.0, low=1, high=179),
-                           near=v.get(ct, p, "near", float, 0.1, low=1e-4), far=v.get(ct, p, "far", float, 5000.0),
-                           eye_height=eh)
+        out[name] = Camera(
+            name=name,
+            eye=eye,
+            target=target,
+            fov_y_deg=v.get(ct, p, "fov", float, 50.0, low=1, high=179),
+            near=v.get(ct, p, "near", float, 0.1, low=1e-4),
+            far=v.get(ct, p, "far", float, 5000.0),
+            eye_height=eh,
+        )
     return out
 
 
 # --- entry point -----------------------------------------------------------------------
 
 
-def load_scene(path: str | Path, *, model_loader: ModelLoader | None = None,
-               sky_loader: SkyLoader | None = None) -> Scene:
+def load_scene(
+    path: str | Path,
+    *,
+    model_loader: ModelLoader | None = None,
+    sky_loader: SkyLoader | None = None,
+) -> Scene:
     """Read and validate a scene file → Scene (instances on the terrain, cameras, sky, species).
 
     ``model_loader``/``sky_loader`` replace the plants/sky stages (tests, tools); they get the
@@ -444,10 +561,20 @@ def load_scene(path: str | Path, *, model_loader: ModelLoader | None = None,
         placed.append(PlacedSpecies(name=sname, model=model, world_from_object=wfo))
         if extra["opacity"] is not None:
             opacities[sname] = extra["opacity"]
-    return Scene(name=name, sky=sky, terrain=terrain, species=placed, cameras=cams, source=path.resolve(),
-                 meta={"description": meta.get("description", ""), "proxy_opacity": opacities,
-                       "species_specs": {k: e["spec"] for k, (_, e) in species.items()},
-                       "file_hash": _file_hash(text)})
+    return Scene(
+        name=name,
+        sky=sky,
+        terrain=terrain,
+        species=placed,
+        cameras=cams,
+        source=path.resolve(),
+        meta={
+            "description": meta.get("description", ""),
+            "proxy_opacity": opacities,
+            "species_specs": {k: e["spec"] for k, (_, e) in species.items()},
+            "file_hash": _file_hash(text),
+        },
+    )
 
 
 def _file_hash(text: str) -> str:

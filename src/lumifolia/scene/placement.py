@@ -14,8 +14,12 @@ import numpy as np
 
 
 def poisson_disk(
-    rect: tuple[float, float, float, float], spacing: float, rng: np.random.Generator, rounds: int = 12,
-    target: int | None = None, max_failures: int = 6,
+    rect: tuple[float, float, float, float],
+    spacing: float,
+    rng: np.random.Generator,
+    rounds: int = 12,
+    target: int | None = None,
+    max_failures: int = 6,
 ) -> np.ndarray:
     """Near-maximal Poisson-disk points (M, 2) as (x, z) in rect = (x0, x1, z0, z1).
 
@@ -33,8 +37,12 @@ def poisson_disk(
     gz = np.full((nz + 4, nx + 4), np.nan, np.float64)
     ci, cj = np.meshgrid(np.arange(nz), np.arange(nx), indexing="ij")
     # the 5×5 block without its centre and corners: corner cells are ≥ r away anyway
-    offsets = [(di, dj) for di in range(-2, 3) for dj in range(-2, 3)
-               if (di, dj) != (0, 0) and abs(di) + abs(dj) < 4]
+    offsets = [
+        (di, dj)
+        for di in range(-2, 3)
+        for dj in range(-2, 3)
+        if (di, dj) != (0, 0) and abs(di) + abs(dj) < 4
+    ]
     r2 = spacing * spacing
     phases = []
     for pi in range(3):
@@ -69,8 +77,9 @@ def poisson_disk(
     return pts[~np.isnan(pts[:, 0])]
 
 
-def instance_transforms(x: np.ndarray, y: np.ndarray, z: np.ndarray, rotation_rad: np.ndarray,
-                        scale: np.ndarray) -> np.ndarray:
+def instance_transforms(
+    x: np.ndarray, y: np.ndarray, z: np.ndarray, rotation_rad: np.ndarray, scale: np.ndarray
+) -> np.ndarray:
     """world_from_object (N, 4, 4) float32: translate · rotate about +y · uniform scale."""
     n = len(x)
     c, s = np.cos(rotation_rad), np.sin(rotation_rad)

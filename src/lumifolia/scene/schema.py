@@ -46,7 +46,7 @@ class LineFinder:
                 path = table + tuple(_split_key(k.group(1)))
                 self.entries.append((path, i))
                 # keys of inline tables on the same line: name = { a = 1, b = 2 }
-                rest = line[k.end():]
+                rest = line[k.end() :]
                 for sub in re.finditer(r"([A-Za-z0-9_\-]+)\s*=", rest):
                     self.entries.append((path + (sub.group(1),), i))
 
@@ -79,16 +79,30 @@ class Validator:
         where = f"line {line}: " if line else ""
         return InputFileError(self.path, f"{where}{fmt_path(fpath)}: {problem}")
 
-    def check_keys(self, table: dict, fpath: tuple, allowed: set[str], required: set[str] = frozenset()) -> None:
+    def check_keys(
+        self, table: dict, fpath: tuple, allowed: set[str], required: set[str] = frozenset()
+    ) -> None:
         for k in table:
             if k not in allowed:
-                raise self.error(fpath + (k,), f"unknown key (allowed: {', '.join(sorted(allowed))})")
+                raise self.error(
+                    fpath + (k,), f"unknown key (allowed: {', '.join(sorted(allowed))})"
+                )
         for k in required:
             if k not in table:
                 raise self.error(fpath, f"missing required key {k!r}")
 
-    def get(self, table: dict, fpath: tuple, key: str, kind: Any, default: Any = ..., *, low: float | None = None,
-            high: float | None = None, length: int | None = None) -> Any:
+    def get(
+        self,
+        table: dict,
+        fpath: tuple,
+        key: str,
+        kind: Any,
+        default: Any = ...,
+        *,
+        low: float | None = None,
+        high: float | None = None,
+        length: int | None = None,
+    ) -> Any:
         """table[key] checked against ``kind`` (float accepts int; 'vec' = list of numbers)."""
         p = fpath + (key,)
         if key not in table:
@@ -106,7 +120,9 @@ class Validator:
             if isinstance(v, bool) or not isinstance(v, int):
                 raise self.error(p, f"expected an integer, got {type(v).__name__} {v!r}")
         elif kind == "vec":
-            if not isinstance(v, list) or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in v):
+            if not isinstance(v, list) or not all(
+                isinstance(x, int | float) and not isinstance(x, bool) for x in v
+            ):
                 raise self.error(p, f"expected a list of numbers, got {v!r}")
             if length is not None and len(v) != length:
                 raise self.error(p, f"expected {length} numbers, got {len(v)}")
@@ -129,7 +145,9 @@ class Validator:
             raise self.error(p, f"must be ≤ {high}, got {v}")
         return v
 
-    def file(self, table: dict, fpath: tuple, key: str, base: Path, default: Any = ...) -> Path | None:
+    def file(
+        self, table: dict, fpath: tuple, key: str, base: Path, default: Any = ...
+    ) -> Path | None:
         """A path relative to the scene file; it must exist."""
         v = self.get(table, fpath, key, str, default)
         if v is None or v is default:

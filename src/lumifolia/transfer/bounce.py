@@ -31,7 +31,9 @@ import numpy as np
 import scipy.sparse as sp
 
 
-def operator(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n_vertices: int) -> sp.csr_matrix:
+def operator(
+    rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n_vertices: int
+) -> sp.csr_matrix:
     """W from hit entries sorted by row (duplicates allowed: the product sums them)."""
     n = 2 * int(n_vertices)
     rows = np.asarray(rows, np.int64)
@@ -48,7 +50,8 @@ def operator(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, n_vertices: i
 def outgoing(transfer: np.ndarray, albedo: np.ndarray, transmittance: np.ndarray) -> np.ndarray:
     """O[v, s] = ρ_v/π T[v, s] + τ_v/π T[v, 1-s].
 
-    transfer (V, 2, C) scalar or (V, 2, C, 3) RGB; albedo, transmittance (V, 3) → (V, 2, C, 3) float32.
+    transfer (V, 2, C) scalar or (V, 2, C, 3) RGB; albedo, transmittance (V, 3)
+    → (V, 2, C, 3) float32.
     """
     t = np.asarray(transfer, np.float32)
     rho = (np.asarray(albedo, np.float32) / np.pi)[:, None, None, :]
@@ -64,7 +67,7 @@ def _matmul(w: sp.csr_matrix, x: np.ndarray, threads: int) -> np.ndarray:
         return np.asarray(w @ x)
     cuts = np.linspace(0, n, threads + 1).astype(int)
     with ThreadPoolExecutor(threads) as ex:
-        parts = list(ex.map(lambda i: np.asarray(w[cuts[i]:cuts[i + 1]] @ x), range(threads)))
+        parts = list(ex.map(lambda i: np.asarray(w[cuts[i] : cuts[i + 1]] @ x), range(threads)))
     return np.concatenate(parts)
 
 

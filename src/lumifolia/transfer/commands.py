@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import resource
-import sys
 
 from lumifolia.cli import add_json_flag, set_handler
 from lumifolia.errors import LumifoliaError
@@ -12,8 +11,10 @@ from lumifolia.errors import LumifoliaError
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "prt", help="precompute a plant's radiance transfer (cached)",
-        description="Per-vertex SH transfer (shadowed + interreflected) of a plant file or built-in "
+        "prt",
+        help="precompute a plant's radiance transfer (cached)",
+        description="Per-vertex SH transfer (shadowed + interreflected) of a plant file or "
+        "built-in "
         "species, ray-cast with Embree; cached by content hash and resumable.",
     )
     p.add_argument("plant", help="plant file (.obj, .glb, .gltf, species .toml) or species name")
@@ -21,10 +22,18 @@ def register(subparsers) -> None:
     p.add_argument("--samples", type=int, default=1024, help="directions per vertex (default 1024)")
     p.add_argument("--bounces", type=int, default=2, help="interreflection bounces (default 2)")
     p.add_argument("--seed", type=int, default=0, help="seed of the direction rotations")
-    p.add_argument("--cache-dir", default=None, help="cache folder (default: user cache / transfer)")
-    p.add_argument("--interpolation", choices=("stochastic", "barycentric"), default="stochastic",
-                   help="how a bounce ray's hit takes its triangle's transfer (default stochastic)")
-    p.add_argument("--force", action="store_true", help="recompute even when a cached result exists")
+    p.add_argument(
+        "--cache-dir", default=None, help="cache folder (default: user cache / transfer)"
+    )
+    p.add_argument(
+        "--interpolation",
+        choices=("stochastic", "barycentric"),
+        default="stochastic",
+        help="how a bounce ray's hit takes its triangle's transfer (default stochastic)",
+    )
+    p.add_argument(
+        "--force", action="store_true", help="recompute even when a cached result exists"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     add_json_flag(p)
     set_handler(p, _handle, _format)
@@ -34,7 +43,9 @@ def _load(spec: str):
     try:
         from lumifolia.plants import load_plant
     except ImportError as exc:  # the plants area not installed/finished
-        raise LumifoliaError(f"cannot load plants ({exc}); lumifolia.plants.load_plant is missing") from None
+        raise LumifoliaError(
+            f"cannot load plants ({exc}); lumifolia.plants.load_plant is missing"
+        ) from None
     return load_plant(spec)
 
 
@@ -45,9 +56,16 @@ def _handle(args: argparse.Namespace) -> dict:
         raise LumifoliaError(f"--order must be 1..8 (3–6 recommended), got {args.order}")
     model = _load(args.plant)
     run = run_transfer(
-        model, order=args.order, samples=args.samples, bounces=args.bounces, seed=args.seed,
-        cache_dir=args.cache_dir, progress=not args.no_progress, interpolation=args.interpolation,
-        reuse=not args.force, measure_raw=True,
+        model,
+        order=args.order,
+        samples=args.samples,
+        bounces=args.bounces,
+        seed=args.seed,
+        cache_dir=args.cache_dir,
+        progress=not args.no_progress,
+        interpolation=args.interpolation,
+        reuse=not args.force,
+        measure_raw=True,
     )
     return _report(model, run)
 
@@ -69,9 +87,16 @@ def _report(model, run) -> dict:
         "rays": run.rays,
         "alpha_recasts": run.alpha_recasts,
         "rays_per_second": rate,
-        "embree_rays_per_second": embree_calls / run.seconds if run.rays and run.seconds > 0 else None,
+        "embree_rays_per_second": embree_calls / run.seconds
+        if run.rays and run.seconds > 0
+        else None,
         "raw_embree_rays_per_second": raw,
         "ratio_to_raw": (rate / raw) if rate and raw else None,
+        "cpu_seconds": round(run.cpu_seconds, 3),
+        "raw_embree_rays_per_cpu_second": run.raw_rays_per_cpu_second,
+        "cpu_ratio_to_raw": (run.rays / run.cpu_seconds / run.raw_rays_per_cpu_second)
+        if run.rays and run.cpu_seconds > 0 and run.raw_rays_per_cpu_second
+        else None,
         "resumed_chunks": run.resumed_chunks,
         "timings": {k: round(v, 3) for k, v in run.timings.items()},
         "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,

@@ -21,18 +21,22 @@ from lumifolia.transfer.types import Transfer
 
 
 def transfer_vectors(t: Transfer) -> np.ndarray:
-    """(V·2, n² + 3n²) float32: per vertex side, shadowed then interreflected (coefficient-major)."""
+    """(V·2, n² + 3n²) float32: per vertex side, shadowed then interreflected (coeff-major)."""
     v, _, n2 = t.shadowed.shape
-    return np.concatenate([t.shadowed.reshape(v * 2, n2), t.interreflected.reshape(v * 2, n2 * 3)],
-                          axis=1).astype(np.float32)
+    return np.concatenate(
+        [t.shadowed.reshape(v * 2, n2), t.interreflected.reshape(v * 2, n2 * 3)], axis=1
+    ).astype(np.float32)
 
 
 def from_vectors(x: np.ndarray, like: Transfer) -> Transfer:
     v, _, n2 = like.shadowed.shape
     return Transfer(
-        order=like.order, shadowed=x[:, :n2].reshape(v, 2, n2).astype(np.float32),
+        order=like.order,
+        shadowed=x[:, :n2].reshape(v, 2, n2).astype(np.float32),
         interreflected=x[:, n2:].reshape(v, 2, n2, 3).astype(np.float32),
-        part_offsets=like.part_offsets, settings=dict(like.settings), input_hash=like.input_hash,
+        part_offsets=like.part_offsets,
+        settings=dict(like.settings),
+        input_hash=like.input_hash,
     )
 
 
@@ -49,7 +53,9 @@ class CPCA:
     weights: np.ndarray  # (N, M) float32
 
     def reconstruct(self) -> np.ndarray:
-        return self.means[self.labels] + np.einsum("nm,nmd->nd", self.weights, self.basis[self.labels])
+        return self.means[self.labels] + np.einsum(
+            "nm,nmd->nd", self.weights, self.basis[self.labels]
+        )
 
     def floats(self) -> int:
         """Stored numbers (weights + labels + per-cluster tables)."""
@@ -70,14 +76,38 @@ def _fit_clusters(x: np.ndarray, labels: np.ndarray, k: int, m: int):
     return means, basis
 
 
-def cpca_fit(x: np.ndarray, clusters: int = 64, components: int = 8, seed: int = 0,
-             refine: int = 1) -> CPCA:
-    """Clustered PCA of row vectors x (N, D)."""
+def _nearest(x: np.ndarray, centres: np.ndarray, chunk: int = 65536) -> np.ndarray:
+    """Index of the nearest centre per row (squared distances via one matrix product a chunk)."""
+    c2 = np.einsum("kd,kd->k", centres, centres)
+    out = np.empty(x.shape[0], np.int64)
+    for s in range(0, x.shape[0], chunk):
+        xs = x[s : s + chunk]
+        out[s : s + chunk] = np.argmin(c2[None, :] - 2.0 * xs @ centres.T, axis=1)
+    return out
+
+
+def cpca_fit(
+    x: np.ndarray,
+    clusters: int = 64,
+    components: int = 8,
+    seed: int = 0,
+    refine: int = 1,
+    sample: int = 20000,
+) -> CPCA:
+    """Clustered PCA of row vectors x (N, D).
+
+    k-means (scipy, k-means++ start) on a random sample of ``sample`` rows, every row to
+    its nearest centre, PCA per cluster; ``refine`` passes then move each row to the cluster
+    that reconstructs it best and refit (Sloan et al. 2003's iteration).
+    """
     from scipy.cluster.vq import kmeans2
 
     x = np.asarray(x, np.float32)
     k = int(min(clusters, x.shape[0]))
-    _, labels = kmeans2(x.astype(np.float64), k, minit="++", seed=seed, iter=10)
+    rng = np.random.default_rng(seed)
+    sub = x[rng.choice(x.shape[0], min(sample, x.shape[0]), replace=False)]
+    centres, _ = kmeans2(sub.astype(np.float64), k, minit="++", seed=seed, iter=10)
+    labels = _nearest(x, centres.astype(np.float32))
     means, basis = _fit_clusters(x, labels, k, components)
     for _ in range(int(refine)):
         best = np.full(x.shape[0], np.inf)

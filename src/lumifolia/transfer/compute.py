@@ -54,6 +54,10 @@ class TransferRun:
     resumed_chunks: int = 0
     raw_rays_per_second: float | None = None
     timings: dict = field(default_factory=dict)
+    # CPU time (all threads) of the run, and plain Embree's rays per CPU-second on the sample:
+    # a comparison that holds when other processes share the cores.
+    cpu_seconds: float = 0.0
+    raw_rays_per_cpu_second: float | None = None
 
 
 @dataclass
@@ -89,12 +93,17 @@ def _chunk_rays(ctx: _Context, a: int, b: int):
     # Off the surface along the side's normal, then half that distance back along the ray: the
     # start lies strictly inside the side's half-space (a thin leaf never hits its own plane), and
     # a face meeting the vertex at a concave crease (box edge, leaf on a twig) is still hit.
-    o = ctx.mesh.positions[a + vi] + ctx.mesh.inset[a + vi] + off[:, None] * n[vi] - (0.5 * ctx.eps) * d
+    o = (
+        ctx.mesh.positions[a + vi]
+        + ctx.mesh.inset[a + vi]
+        + off[:, None] * n[vi]
+        - (0.5 * ctx.eps) * d
+    )
     return vi, ki, side, np.ascontiguousarray(o, np.float32), d, np.abs(c)
 
 
 def _trace_chunk(ctx: _Context, a: int, b: int) -> dict:
-    """All the work for vertices a..b (runs in a worker thread; numpy and Embree release the GIL)."""
+    """All the work for vertices a..b (in a worker thread; numpy and Embree release the GIL)."""
     vi, ki, side, o, d, cos = _chunk_rays(ctx, a, b)
     hits = ctx.caster.intersect(o, d, threads=1)
     s = ctx.samples
@@ -118,7 +127,9 @@ def _trace_chunk(ctx: _Context, a: int, b: int) -> dict:
     v = hits.v[h].astype(np.float64)
     corners = ctx.mesh.faces[prim]  # (H, 3)
     if ctx.interpolation == "stochastic":
-        r = hash_uniform((a + vi[h]).astype(np.uint64) * np.uint64(s) + ki[h].astype(np.uint64), ctx.seed)
+        r = hash_uniform(
+            (a + vi[h]).astype(np.uint64) * np.uint64(s) + ki[h].astype(np.uint64), ctx.seed
+        )
         j = np.where(r < 1.0 - u - v, 0, np.where(r < 1.0 - v, 1, 2))
         cols = 2 * corners[np.arange(h.size), j].astype(np.int64) + sq
         vals = w[h]
@@ -146,7 +157,9 @@ def _validate(order: int, samples: int, bounces: int, interpolation: str) -> Non
     if not 0 <= int(bounces) <= 16:
         raise LumifoliaError(f"bounces must be 0..16, got {bounces}")
     if interpolation not in INTERPOLATIONS:
-        raise LumifoliaError(f"interpolation must be one of {INTERPOLATIONS}, got {interpolation!r}")
+        raise LumifoliaError(
+            f"interpolation must be one of {INTERPOLATIONS}, got {interpolation!r}"
+        )
 
 
 def run_transfer(
@@ -169,10 +182,16 @@ def run_transfer(
     """compute_transfer with a report: timings, ray counts, cache use, raw Embree rate."""
     _validate(order, samples, bounces, interpolation)
     t_start = time.perf_counter()
+    c_start = time.process_time()
     settings = {
-        "order": int(order), "samples": int(samples), "bounces": int(bounces), "seed": int(seed),
-        "interpolation": interpolation, "offset_fraction": OFFSET_FRACTION,
-        "directions": "fibonacci+per-vertex-random-rotation", "robust": bool(robust),
+        "order": int(order),
+        "samples": int(samples),
+        "bounces": int(bounces),
+        "seed": int(seed),
+        "interpolation": interpolation,
+        "offset_fraction": OFFSET_FRACTION,
+        "directions": "fibonacci+per-vertex-random-rotation",
+        "robust": bool(robust),
     }
     digest = store.input_hash(model, settings)
     cdir = store.resolve_cache_dir(cache_dir)
@@ -191,17 +210,25 @@ def run_transfer(
     caster = caster_for_mesh(mesh, threads=threads, robust=robust)
     base = fibonacci_sphere(int(samples))
     ctx = _Context(
-        mesh=mesh, caster=caster, order=int(order), samples=int(samples), seed=int(seed),
-        interpolation=interpolation, base=base.astype(np.float32),
-        ybase=sh.eval_basis(base, int(order)).astype(np.float32), rotations=random_rotations(mesh.n_vertices, seed),
+        mesh=mesh,
+        caster=caster,
+        order=int(order),
+        samples=int(samples),
+        seed=int(seed),
+        interpolation=interpolation,
+        base=base.astype(np.float32),
+        ybase=sh.eval_basis(base, int(order)).astype(np.float32),
+        rotations=random_rotations(mesh.n_vertices, seed),
         eps=OFFSET_FRACTION * mesh.scale,
     )
     timings["setup"] = time.perf_counter() - t0
 
     nv = mesh.n_vertices
     # ~2M rays a chunk, and at least 4 chunks a thread so both cores stay busy on small plants.
-    cv = int(chunk_vertices) if chunk_vertices else max(
-        1, min((1 << 21) // int(samples), -(-nv // (4 * max(1, threads))))
+    cv = (
+        int(chunk_vertices)
+        if chunk_vertices
+        else max(1, min((1 << 21) // int(samples), -(-nv // (4 * max(1, threads)))))
     )
     chunks = [(a, min(a + cv, nv)) for a in range(0, nv, cv)]
     pdir = store.partial_dir(cdir, digest) if use_cache else None
@@ -227,8 +254,15 @@ def run_transfer(
 
     t0 = time.perf_counter()
     done_v = sum(chunks[i][1] - chunks[i][0] for i in results)
-    bar = tqdm(total=nv, initial=done_v, unit="vtx", desc=f"PRT {model.name}", file=sys.stderr,
-               disable=not progress, dynamic_ncols=True)
+    bar = tqdm(
+        total=nv,
+        initial=done_v,
+        unit="vtx",
+        desc=f"PRT {model.name}",
+        file=sys.stderr,
+        disable=not progress,
+        dynamic_ncols=True,
+    )
     pending = [i for i in range(len(chunks)) if i not in results]
     ex = ThreadPoolExecutor(max(1, threads))
     try:
@@ -267,17 +301,18 @@ def run_transfer(
         results.clear()
         albedo = np.stack([np.asarray(m.mean_albedo, np.float32) for m in mesh.materials])
         trans = np.stack([np.asarray(m.transmittance, np.float32) for m in mesh.materials])
-        for tb in bounce.apply_bounces(w, shadowed, albedo[mesh.vertex_material],
-                                       trans[mesh.vertex_material], bounces, threads):
+        for tb in bounce.apply_bounces(
+            w, shadowed, albedo[mesh.vertex_material], trans[mesh.vertex_material], bounces, threads
+        ):
             inter += tb
         del w
     results.clear()
     timings["bounces"] = time.perf_counter() - t0
 
-    raw = None
+    raw = raw_cpu = None
     if measure_raw:
         # The plain Embree rate on a sample of the same rays (middle chunks, ≥ 1M rays).
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         os_, ds_, n = [], [], 0
         mid = len(chunks) // 2
         for a, b in chunks[mid:] + chunks[:mid]:
@@ -288,26 +323,48 @@ def run_transfer(
             if n >= 1 << 20:
                 break
         o, d = np.concatenate(os_), np.concatenate(ds_)
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         caster.intersect_raw(o, d, threads=threads)
         raw = o.shape[0] / max(time.perf_counter() - t1, 1e-9)
+        raw_cpu = o.shape[0] / max(time.process_time() - c1, 1e-9)
         timings["raw_sample"] = time.perf_counter() - t0
+        timings["raw_sample_cpu"] = time.process_time() - c0
 
     tr = Transfer(
-        order=int(order), shadowed=shadowed, interreflected=inter,
-        part_offsets=model.vertex_offsets(), settings=settings, input_hash=digest,
+        order=int(order),
+        shadowed=shadowed,
+        interreflected=inter,
+        part_offsets=model.vertex_offsets(),
+        settings=settings,
+        input_hash=digest,
     )
     seconds = time.perf_counter() - t_start - timings.get("raw_sample", 0.0)
+    cpu_seconds = time.process_time() - c_start - timings.get("raw_sample_cpu", 0.0)
     if use_cache:
         store.save_transfer(path, tr)
         store.remove_partial(cdir, digest)
-    return TransferRun(tr, path if use_cache else None, False, seconds, rays=rays,
-                       alpha_recasts=caster.alpha_recasts, hits=nhits, resumed_chunks=resumed,
-                       raw_rays_per_second=raw, timings=timings)
+    return TransferRun(
+        tr,
+        path if use_cache else None,
+        False,
+        seconds,
+        rays=rays,
+        alpha_recasts=caster.alpha_recasts,
+        hits=nhits,
+        resumed_chunks=resumed,
+        raw_rays_per_second=raw,
+        timings=timings,
+        cpu_seconds=cpu_seconds,
+        raw_rays_per_cpu_second=raw_cpu,
+    )
 
 
 def bounce_operator(
-    model: PlantModel, samples: int = 1024, seed: int = 0, *, interpolation: str = "stochastic",
+    model: PlantModel,
+    samples: int = 1024,
+    seed: int = 0,
+    *,
+    interpolation: str = "stochastic",
     threads: int = 2,
     robust: bool = False,
 ):
@@ -320,16 +377,27 @@ def bounce_operator(
     mesh = flatten(model)
     base = fibonacci_sphere(int(samples))
     ctx = _Context(
-        mesh=mesh, caster=caster_for_mesh(mesh, threads=threads, robust=robust), order=1, samples=int(samples),
-        seed=int(seed), interpolation=interpolation, base=base.astype(np.float32),
+        mesh=mesh,
+        caster=caster_for_mesh(mesh, threads=threads, robust=robust),
+        order=1,
+        samples=int(samples),
+        seed=int(seed),
+        interpolation=interpolation,
+        base=base.astype(np.float32),
         ybase=sh.eval_basis(base, 1).astype(np.float32),
-        rotations=random_rotations(mesh.n_vertices, seed), eps=OFFSET_FRACTION * mesh.scale,
+        rotations=random_rotations(mesh.n_vertices, seed),
+        eps=OFFSET_FRACTION * mesh.scale,
     )
     cv = max(1, (1 << 21) // int(samples))
-    parts = [_trace_chunk(ctx, a, min(a + cv, mesh.n_vertices)) for a in range(0, mesh.n_vertices, cv)]
-    w = bounce.operator(np.concatenate([p["rows"] for p in parts]),
-                        np.concatenate([p["cols"] for p in parts]),
-                        np.concatenate([p["vals"] for p in parts]), mesh.n_vertices)
+    parts = [
+        _trace_chunk(ctx, a, min(a + cv, mesh.n_vertices)) for a in range(0, mesh.n_vertices, cv)
+    ]
+    w = bounce.operator(
+        np.concatenate([p["rows"] for p in parts]),
+        np.concatenate([p["cols"] for p in parts]),
+        np.concatenate([p["vals"] for p in parts]),
+        mesh.n_vertices,
+    )
     return w, mesh
 
 
@@ -351,7 +419,10 @@ def compute_transfer(
     seed: fixes the per-vertex rotations of the direction set (deterministic).
     cache_dir: default ``lumifolia.cache.default_cache_dir() / "transfer"``.
     options: interpolation ('stochastic' | 'barycentric'), robust (Embree's watertight mode;
-    default False, ~25% faster: the ray inset already keeps hits off shared edges and vertices), chunk_vertices, threads, use_cache
+    default False, ~25% faster: the ray inset already keeps hits off shared edges and
+    vertices), chunk_vertices, threads, use_cache
     (False: no cache files at all), reuse (False: recompute and overwrite the cached file).
     """
-    return run_transfer(model, order, samples, bounces, seed, cache_dir, progress, **options).transfer
+    return run_transfer(
+        model, order, samples, bounces, seed, cache_dir, progress, **options
+    ).transfer

@@ -1,4 +1,4 @@
-"""Stratified ray directions: a spherical Fibonacci set turned by a seeded random rotation per vertex.
+"""Stratified ray directions: a spherical Fibonacci set turned by a random rotation per vertex.
 
 The Fibonacci set gives equal-area, well-spread points (low discrepancy on the
 sphere); a different uniform random rotation per vertex decorrelates the
@@ -32,11 +32,14 @@ def random_rotations(n: int, seed: int) -> np.ndarray:
     a, b = np.sqrt(1.0 - u1), np.sqrt(u1)
     x, y = a * np.sin(2 * np.pi * u2), a * np.cos(2 * np.pi * u2)
     z, w = b * np.sin(2 * np.pi * u3), b * np.cos(2 * np.pi * u3)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], axis=-2)
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        axis=-2,
+    )
 
 
 def hash_uniform(keys: np.ndarray, seed: int) -> np.ndarray:

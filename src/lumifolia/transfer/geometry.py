@@ -23,13 +23,17 @@ class FlatMesh:
     normals: np.ndarray  # (V, 3) float32, unit
     uvs: np.ndarray  # (V, 2) float32
     faces: np.ndarray  # (F, 3) int32, global vertex indices
-    face_normals: np.ndarray  # (F, 3) float32 unit geometric normals, oriented like the vertex normals
+    face_normals: (
+        np.ndarray
+    )  # (F, 3) float32 unit geometric normals, oriented like the vertex normals
     vertex_material: np.ndarray  # (V,) int32 index into materials
     face_material: np.ndarray  # (F,) int32
     materials: list[Material]
     two_sided: np.ndarray  # (V,) bool: vertex gets side 1 too
     scale: float  # bounding-box diagonal (m), for ray offsets
-    inset: np.ndarray  # (V, 3) float32: tiny step from the vertex into its own one-ring (see ray_inset)
+    inset: (
+        np.ndarray
+    )  # (V, 3) float32: tiny step from the vertex into its own one-ring (see ray_inset)
 
     @property
     def n_vertices(self) -> int:
@@ -141,7 +145,12 @@ def alpha_masks(mesh: FlatMesh) -> tuple[np.ndarray, list[np.ndarray]]:
     per_material = np.full(len(mesh.materials), -1, np.int32)
     for i, m in enumerate(mesh.materials):
         tex = m.color_texture
-        if m.alpha_mode in ("MASK", "BLEND") and tex is not None and tex.ndim == 3 and tex.shape[-1] == 4:
+        if (
+            m.alpha_mode in ("MASK", "BLEND")
+            and tex is not None
+            and tex.ndim == 3
+            and tex.shape[-1] == 4
+        ):
             per_material[i] = len(masks)
             masks.append(np.asarray(tex[..., 3]) >= m.alpha_cutoff)
     return per_material[mesh.face_material], masks

@@ -29,7 +29,10 @@ from lumifolia.errors import LumifoliaError
 
 @dataclass
 class Hits:
-    """Closest opaque hit per ray: prim (N,) int32 (-1 = escaped), u, v, t (N,) float32 (t = inf on miss)."""
+    """Closest opaque hit per ray: prim (N,) int32 (-1 = escaped), u, v, t (N,) float32.
+
+    t is inf for rays that escaped.
+    """
 
     prim: np.ndarray
     u: np.ndarray
@@ -98,11 +101,14 @@ class RayCaster:
             # Everything per face, so a hit needs one gather per quantity (no double indirection).
             self._face_cut = cut
             # (F, 3) int64: texture width, height, offset into the flat masks.
-            self._face_tex = np.stack([
-                np.where(cut, sizes[np.maximum(fm, 0), 1], 1),
-                np.where(cut, sizes[np.maximum(fm, 0), 0], 1),
-                np.where(cut, offs[np.maximum(fm, 0)], 0),
-            ], axis=1).astype(np.int64)
+            self._face_tex = np.stack(
+                [
+                    np.where(cut, sizes[np.maximum(fm, 0), 1], 1),
+                    np.where(cut, sizes[np.maximum(fm, 0), 0], 1),
+                    np.where(cut, offs[np.maximum(fm, 0)], 0),
+                ],
+                axis=1,
+            ).astype(np.int64)
             fuv = np.asarray(uvs, np.float32)[fcs]  # (F, 3, 2)
             # (F, 6) float32: uv0, uv1 - uv0, uv2 - uv0.
             self._face_uv = np.ascontiguousarray(
@@ -196,23 +202,34 @@ class RayCaster:
         return o, d, tm
 
     def intersect(
-        self, origins: np.ndarray, dirs: np.ndarray, tmax: np.ndarray | float | None = None,
-        *, threads: int | None = None,
+        self,
+        origins: np.ndarray,
+        dirs: np.ndarray,
+        tmax: np.ndarray | float | None = None,
+        *,
+        threads: int | None = None,
     ) -> Hits:
         """Closest hit on an opaque texel per ray (alpha cut-outs pass rays on)."""
         o, d, tm = self._prepare(origins, dirs, tmax)
         parts = self._map(
             lambda a, b: self._intersect_batch(o[a:b], d[a:b], None if tm is None else tm[a:b]),
-            o.shape[0], threads,
+            o.shape[0],
+            threads,
         )
         if not parts:
             e = np.zeros(0, np.float32)
             return Hits(np.zeros(0, np.int32), e, e.copy(), e.copy())
-        return Hits(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("prim", "u", "v", "t")))
+        return Hits(
+            *(np.concatenate([getattr(p, k) for p in parts]) for k in ("prim", "u", "v", "t"))
+        )
 
     def occluded(
-        self, origins: np.ndarray, dirs: np.ndarray, tmax: np.ndarray | float | None = None,
-        *, threads: int | None = None,
+        self,
+        origins: np.ndarray,
+        dirs: np.ndarray,
+        tmax: np.ndarray | float | None = None,
+        *,
+        threads: int | None = None,
     ) -> np.ndarray:
         """True per ray that hits an opaque texel before ``tmax`` (default: infinity)."""
         o, d, tm = self._prepare(origins, dirs, tmax)
@@ -231,20 +248,24 @@ class RayCaster:
     ) -> np.ndarray:
         """Plain Embree closest hit (no alpha, no post-processing): the reference rate."""
         o, d, _ = self._prepare(origins, dirs, None)
-        parts = self._map(lambda a, b: self._run(o[a:b], d[a:b], None)["primID"], o.shape[0], threads)
+        parts = self._map(
+            lambda a, b: self._run(o[a:b], d[a:b], None)["primID"], o.shape[0], threads
+        )
         return np.concatenate(parts) if parts else np.zeros(0, np.int32)
 
 
 def caster_for_mesh(mesh, **kwargs) -> RayCaster:
-    """RayCaster for a :class:`lumifolia.transfer.geometry.FlatMesh` (alpha cut-outs from its materials)."""
+    """RayCaster for a transfer.geometry.FlatMesh (alpha cut-outs from its materials)."""
     from lumifolia.transfer.geometry import alpha_masks
 
     face_mask, masks = alpha_masks(mesh)
-    return RayCaster(mesh.positions, mesh.faces, uvs=mesh.uvs, face_mask=face_mask, masks=masks, **kwargs)
+    return RayCaster(
+        mesh.positions, mesh.faces, uvs=mesh.uvs, face_mask=face_mask, masks=masks, **kwargs
+    )
 
 
 def caster_for_model(model, **kwargs) -> RayCaster:
-    """RayCaster for a PlantModel: all parts in one scene, prim = index into the concatenated faces."""
+    """RayCaster for a PlantModel: all parts in one scene; prim indexes the concatenated faces."""
     from lumifolia.transfer.geometry import flatten
 
     return caster_for_mesh(flatten(model), **kwargs)

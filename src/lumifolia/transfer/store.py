@@ -19,18 +19,23 @@ TRANSFER_FORMAT = 1
 
 
 def input_hash(model: PlantModel, settings: dict) -> str:
-    """sha256 of every input that changes the result: mesh, materials (+ colour/alpha textures), settings."""
+    """sha256 of every input that changes the result: mesh, materials (+ textures), settings."""
     h = Hasher().add_json({"format": TRANSFER_FORMAT, "settings": settings})
     for part in model.parts:
         for a in (part.positions, part.normals, part.faces):
             h.add_array(np.asarray(a))
         h.add_array(np.asarray(part.uvs) if part.uvs is not None else np.zeros(0))
         m = part.material
-        h.add_json({
-            "name": m.name, "kind": m.kind, "alpha_mode": m.alpha_mode,
-            "alpha_cutoff": float(m.alpha_cutoff), "double_sided": bool(m.double_sided),
-            "translucency": float(m.translucency),
-        })
+        h.add_json(
+            {
+                "name": m.name,
+                "kind": m.kind,
+                "alpha_mode": m.alpha_mode,
+                "alpha_cutoff": float(m.alpha_cutoff),
+                "double_sided": bool(m.double_sided),
+                "translucency": float(m.translucency),
+            }
+        )
         h.add_array(np.asarray(m.base_color, np.float32))
         h.add_array(np.asarray(m.translucency_color, np.float32))
         h.add_array(np.asarray(m.color_texture) if m.color_texture is not None else np.zeros(0))
@@ -79,18 +84,32 @@ def load_transfer(path: str | Path) -> Transfer:
     try:
         d = load_npz(path)
     except Exception as exc:  # zipfile.BadZipFile, ValueError, OSError, EOFError ...
-        raise InputFileError(path, f"not a readable transfer .npz ({exc.__class__.__name__}: {exc})") from None
-    need = ("format", "order", "shadowed", "interreflected", "part_offsets", "settings", "input_hash")
+        raise InputFileError(
+            path, f"not a readable transfer .npz ({exc.__class__.__name__}: {exc})"
+        ) from None
+    need = (
+        "format",
+        "order",
+        "shadowed",
+        "interreflected",
+        "part_offsets",
+        "settings",
+        "input_hash",
+    )
     missing = [k for k in need if k not in d]
     if missing:
         raise InputFileError(path, f"transfer file lacks {', '.join(missing)}")
     if int(d["format"]) != TRANSFER_FORMAT:
-        raise InputFileError(path, f"transfer format {int(d['format'])}, expected {TRANSFER_FORMAT}")
+        raise InputFileError(
+            path, f"transfer format {int(d['format'])}, expected {TRANSFER_FORMAT}"
+        )
     order = int(d["order"])
     sh_, ir = d["shadowed"], d["interreflected"]
     v = sh_.shape[0]
     if sh_.shape != (v, 2, order * order) or ir.shape != (v, 2, order * order, 3):
-        raise InputFileError(path, f"transfer arrays have shapes {sh_.shape}, {ir.shape} for order {order}")
+        raise InputFileError(
+            path, f"transfer arrays have shapes {sh_.shape}, {ir.shape} for order {order}"
+        )
     if not (np.isfinite(sh_).all() and np.isfinite(ir).all()):
         raise InputFileError(path, "transfer holds NaN/Inf")
     try:
@@ -98,7 +117,10 @@ def load_transfer(path: str | Path) -> Transfer:
     except json.JSONDecodeError as exc:
         raise InputFileError(path, f"bad settings JSON ({exc})") from None
     return Transfer(
-        order=order, shadowed=sh_.astype(np.float32), interreflected=ir.astype(np.float32),
-        part_offsets=d["part_offsets"].astype(np.int64), settings=settings,
+        order=order,
+        shadowed=sh_.astype(np.float32),
+        interreflected=ir.astype(np.float32),
+        part_offsets=d["part_offsets"].astype(np.int64),
+        settings=settings,
         input_hash=str(d["input_hash"]),
     )

@@ -12,7 +12,8 @@ class Transfer:
     """Per-vertex irradiance transfer of a PlantModel (all parts concatenated, in part order).
 
     Two hemispheres per vertex: index 0 is the side the vertex normal points to, 1 the
-    opposite side (only leaves use it). ``T · L`` with L the SH radiance coefficients of the
+    opposite side (leaves and double-sided materials use it; vertices of other materials,
+    i.e. bark, store zeros there). ``T · L`` with L the SH radiance coefficients of the
     environment in the *object* frame gives irradiance (before albedo) on that side:
 
     shadowed (V, 2, n²) float32: light straight from the environment, occluded by the plant
@@ -21,7 +22,8 @@ class Transfer:
         the plant (RGB because other surfaces' albedo colours it). Lit by residual sky + sun in SH.
 
     Outgoing radiance a viewer on side s sees (diffuse part):
-        albedo/π · E_s + transmittance/π · E_(1-s),   E = shadowed·L_res + interreflected·(L_res+L_sun)
+        albedo/π · E_s + transmittance/π · E_(1-s),
+        E = shadowed·L_res + interreflected·(L_res + L_sun)
     """
 
     order: int

@@ -166,8 +166,9 @@ class ViewerApp:
                 f"plants: full {stats.per_level[0]}  simplified {stats.per_level[1]}  impostor "
                 f"{stats.per_level[2]}  (visible {stats.visible} of {stats.total}, shadow casters "
                 f"{stats.shadow_casters})",
-                f"{'baseline' if self.state.baseline else 'full'} lighting  shadows {int(f['shadows'])} "
-                f"PRT {int(f['prt'])} transl. {int(f['translucency'])} nmaps {int(f['normal_maps'])}  "
+                f"{'baseline' if self.state.baseline else 'full'} lighting  "
+                f"shadows {int(f['shadows'])} PRT {int(f['prt'])} "
+                f"transl. {int(f['translucency'])} nmaps {int(f['normal_maps'])}  "
                 f"{'fly' if self.camera.fly else 'walk'} {self.camera.speed:.1f} m/s  "
                 f"LOD quality {self.state.lod_quality:.2f}",
             ]
@@ -184,13 +185,29 @@ class ViewerApp:
 
         stem = stem or time.strftime("lumifolia-%Y%m%d-%H%M%S") + f"-{self.frames:05d}"
         png, exr = self.out_dir / f"{stem}.png", self.out_dir / f"{stem}.exr"
-        w, h = self.window.fbo.size
-        rgb = np.frombuffer(self.window.fbo.read(components=3), np.uint8).reshape(h, w, 3)[::-1]
+        rgb = self.read_ldr()
         with atomic_path(png) as tmp:
             Image.fromarray(np.ascontiguousarray(rgb), "RGB").save(tmp, format="PNG")
         write_exr(exr, self.renderer.read_hdr())
         self.screenshots += [png, exr]
         return png, exr
+
+    def read_ldr(self) -> np.ndarray:
+        """What the window shows, (H, W, 3) uint8 top row first: the last frame tone-mapped
+        (with the overlay) into an off-screen target (reading the window's own buffer
+        back is not allowed on every GLX visual)."""
+        w, h = self.window.buffer_size
+        tex = self.ctx.texture((w, h), 4)
+        fbo = self.ctx.framebuffer([tex])
+        try:
+            show = self.state.show_overlay or self.state.show_help
+            self.renderer.display(fbo, self.exposure or 1.0, self.overlay.tex if show else None)
+            img = np.frombuffer(fbo.read(components=4), np.uint8).reshape(h, w, 4)[::-1, :, :3]
+        finally:
+            self.window.fbo.use()
+            fbo.release()
+            tex.release()
+        return np.ascontiguousarray(img)
 
     def run(self, max_frames: int | None = None) -> int:
         while not self.window.is_closing and (max_frames is None or self.frames < max_frames):

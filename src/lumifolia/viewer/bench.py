@@ -84,7 +84,7 @@ def run_bench(
     height: int = 976,
     frames: int = 20,
     plant: str = "broadleaf",
-    scene: str = "forest_100k",
+    scene: str = "meadow_100k",
     cases: list[str] | None = None,
     envlight: bool = True,
     prt: bool = True,

@@ -11,7 +11,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     v = subparsers.add_parser(
         "view",
         help="walk through a scene in a window (WASD + mouse, H for help)",
-        description="Open SCENE (a scene .toml or a shipped name like forest_100k; default: the "
+        description="Open SCENE (a scene .toml or a shipped name like meadow_100k; default: the "
         "built-in meadow) in a window: walk on the terrain at eye height or fly, toggle lighting "
         "terms, colour plants by LOD, screenshots (PNG + EXR). Press H in the window for the keys.",
     )
@@ -49,11 +49,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument(
         "--plant", default="broadleaf", help="species or plant file for the 1/100-plant cases"
     )
-    b.add_argument("--scene", default="forest_100k", help="the large scene (file or shipped name)")
+    b.add_argument("--scene", default="meadow_100k", help="the large scene (file or shipped name)")
     b.add_argument("--cases", default="1,100,100k", help="comma list of cases: 1, 100, 100k")
     b.add_argument(
         "--no-envlight", action="store_true", help="100k scene without local environments"
     )
+    b.add_argument("--no-prt", action="store_true", help="skip the PRT precompute (SH irradiance)")
     add_json_flag(b)
     set_handler(b, _bench, _bench_text)
 
@@ -87,7 +88,16 @@ def _view(args: argparse.Namespace) -> dict:
 
 
 def _bench(args: argparse.Namespace) -> dict:
+    from lumifolia.errors import LumifoliaError
     from lumifolia.viewer.bench import run_bench
+
+    if args.width < 16 or args.height < 16:
+        raise LumifoliaError("--width/--height must be at least 16 pixels")
+    if args.frames < 1:
+        raise LumifoliaError("--frames must be at least 1")
+    unknown = set(args.cases.split(",")) - {"1", "100", "100k", ""}
+    if unknown:
+        raise LumifoliaError(f"--cases: unknown case(s) {sorted(unknown)}; use 1, 100, 100k")
 
     return run_bench(
         width=args.width,
@@ -108,7 +118,8 @@ def _bench_text(r: dict) -> str:
     ]
     for c in r["cases"]:
         lines.append(
-            f"{c['name']:<28}{c['plants']:>8}{c['median_ms']:>11.1f}{c['p95_ms']:>9.1f}  {c['mode']}"
+            f"{c['name']:<28}{c['plants']:>8}{c['median_ms']:>11.1f}{c['p95_ms']:>9.1f}"
+            f"  {c['mode']}"
         )
     lines.append(f"peak RSS {r['memory']['peak_rss_mb']:.0f} MB")
     return "\n".join(lines)

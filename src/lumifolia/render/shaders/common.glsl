@@ -7,3 +7,11 @@ vec4 fetch_linear(sampler2D tex, int index) {
     int w = textureSize(tex, 0).x;
     return texelFetch(tex, ivec2(index % w, index / w), 0);
 }
+
+// Texel coordinate of element `index`. Arrays of fixed-size records are stored with a width
+// that is a multiple of the record size, so a record never wraps: fetch its elements at
+// flat_coord(first) + ivec2(k, 0) without a division per element.
+ivec2 flat_coord(sampler2D tex, int index) {
+    int w = textureSize(tex, 0).x;
+    return ivec2(index % w, index / w);
+}

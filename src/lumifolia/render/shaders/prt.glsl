@@ -13,15 +13,15 @@ uniform int u_vertex_offset;  // first vertex of this part in the model's concat
 uniform int u_instance_base;  // first instance of this draw in the env texture
 
 void prt_irradiance(int vertex, int instance, out vec3 e0, out vec3 e1) {
-    int tb = vertex * 2 * SH_N;
-    int eb = instance * 2 * SH_N;
+    ivec2 tb = flat_coord(u_transfer, vertex * 2 * SH_N);    // records of 2*SH_N texels,
+    ivec2 eb = flat_coord(u_env, instance * 2 * SH_N);       // never split across rows
     e0 = vec3(0.0);
     e1 = vec3(0.0);
     for (int k = 0; k < SH_N; ++k) {
-        vec3 l_res = fetch_linear(u_env, eb + k).rgb;
-        vec3 l_tot = fetch_linear(u_env, eb + SH_N + k).rgb;
-        vec4 t0 = fetch_linear(u_transfer, tb + k);
-        vec4 t1 = fetch_linear(u_transfer, tb + SH_N + k);
+        vec3 l_res = texelFetch(u_env, eb + ivec2(k, 0), 0).rgb;
+        vec3 l_tot = texelFetch(u_env, eb + ivec2(SH_N + k, 0), 0).rgb;
+        vec4 t0 = texelFetch(u_transfer, tb + ivec2(k, 0), 0);
+        vec4 t1 = texelFetch(u_transfer, tb + ivec2(SH_N + k, 0), 0);
         e0 += t0.a * l_res + t0.rgb * l_tot;
         e1 += t1.a * l_res + t1.rgb * l_tot;
     }

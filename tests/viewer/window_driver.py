@@ -1,0 +1,70 @@
+"""Drives the real viewer window in its own process (run by test_window.py).
+
+Its own process because Mesa aborts when a GLX window context is created in a process
+that already holds an EGL standalone context (the other GL tests). Prints one JSON object
+with what the test checks.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from lod.standins import scene_with  # noqa: E402
+from lumifolia.viewer.app import ViewerApp  # noqa: E402
+
+
+def _ldr(app) -> np.ndarray:
+    return app.read_ldr().astype(np.float32)
+
+
+def main(out_dir: Path) -> dict:
+    rng = np.random.default_rng(3)
+    pos = np.zeros((40, 3))
+    pos[:, 0], pos[:, 2] = rng.uniform(-60, 60, 40), rng.uniform(-80, 5, 40)
+    pos[0] = (0.0, 0.0, 0.0)
+    app = ViewerApp(scene_with(pos), width=320, height=240, out_dir=out_dir, prt=False)
+    r: dict = {"errors": [app.ctx.error]}
+    try:
+        r["start_y"] = float(app.camera.position[1])
+        for _ in range(3):
+            st = app.step(1 / 30)
+        r.update(total=st.total, visible=st.visible, drawn=sum(st.per_level))
+        r["errors"].append(app.ctx.error)
+        base = _ldr(app)
+        r["base_std"] = float(base.std())
+        app.send_key("L")
+        app.send_key("L", "release")
+        r["lod_colors"] = app.state.lod_colors
+        app.step(1 / 30)
+        r["tint_diff"] = float(np.abs(_ldr(app) - base).mean())
+        z0 = float(app.camera.position[2])
+        app.send_key("W")
+        for _ in range(10):
+            app.step(0.1)
+        app.send_key("W", "release")
+        r["walked"] = z0 - float(app.camera.position[2])
+        r["walk_y"] = float(app.camera.position[1])
+        app.send_key("H")
+        app.step(1 / 30)
+        r["help"] = app.state.show_help
+        app.send_key("P")
+        app.step(1 / 30)
+        r["errors"].append(app.ctx.error)
+        r["screenshots"] = [str(p) for p in app.screenshots]
+        r["shot_vs_base"] = float(np.abs(_ldr(app) - base).mean())
+        app.send_key("ESCAPE")
+        app.step(1 / 30)
+        r["closing"] = bool(app.window.is_closing)
+    finally:
+        app.close()
+    return r
+
+
+if __name__ == "__main__":
+    print(json.dumps(main(Path(sys.argv[1]))))
