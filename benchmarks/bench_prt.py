@@ -192,7 +192,7 @@ def bench_compression(path: Path) -> dict:
         "bytes_ratio": 0.5,
     }
     keep = two.reshape(-1)
-    for k, m, refine in ((64, 4, 1), (64, 8, 1), (256, 8, 0), (256, 16, 0)):
+    for k, m, refine in ((64, 8, 0), (64, 8, 1), (256, 8, 0)):
         t0 = time.perf_counter()
         c = cpca_fit(x[keep], clusters=k, components=m, refine=refine)
         xr = x.copy()

@@ -153,9 +153,9 @@ def test_level0_uses_prt_self_occlusion(gl_ctx, one_tree):
         lum = np.array([0.2126, 0.7152, 0.0722])
         ratio = (with_prt @ lum) / (without @ lum)
         assert 0.4 < ratio < 0.95, ratio
-        # The PRT toggle (viewer key 2) falls back to flat ambient light.
-        flat, _ = _plant_mean(r, cam, forced(0), FrameFlags(sky=False, prt=False))
-        assert abs(flat @ lum / (with_prt @ lum) - 1) > 0.02
+        # The PRT toggle (viewer key 2) falls back to unshadowed SH irradiance (= no PRT).
+        off, _ = _plant_mean(r, cam, forced(0), FrameFlags(sky=False, prt=False))
+        np.testing.assert_allclose(off, without, rtol=1e-4)
     finally:
         r.release()
         plain.release()

@@ -15,13 +15,18 @@ W, H = 64, 48
 def test_off_centre_quad_lands_on_the_same_pixels_in_both_renderers(mi):
     from lumifolia.render import RenderSettings, render_scene
 
-    dark = Material("q", kind="other", base_color=np.full(3, 0.02, np.float32),
-                    schlick=SchlickParams(1.0, 1.0, 0.0))
+    dark = Material(
+        "q",
+        kind="other",
+        base_color=np.full(3, 0.02, np.float32),
+        schlick=SchlickParams(1.0, 1.0, 0.0),
+    )
     xf = np.eye(4, dtype=np.float32)[None].copy()
     xf[0, :3, 3] = [0.6, 0.3, 0.0]  # right of and above the view axis
     cam = Camera("c", eye=np.array([0.0, 0.0, 4.0]), target=np.zeros(3), fov_y_deg=30)
-    scene = P.single_object_scene([P.quad_part(dark, 0.4, "z")], P.constant_sky((1, 1, 1)), cam,
-                                  transforms=xf)
+    scene = P.single_object_scene(
+        [P.quad_part(dark, 0.4, "z")], P.constant_sky((1, 1, 1)), cam, transforms=xf
+    )
     ref = np.array(mi.render(mi.load_dict(X.export_scene(scene, cam, W, H, spp=16)), spp=16))
     ours = np.asarray(render_scene(scene, cam, W, H, RenderSettings(mode="full", msaa=1)))
     m_ref = ref.mean(-1) < 0.5

@@ -61,3 +61,8 @@ def test_compare_bad_scene_file_exits_2(tmp_path, capsys):
 
 def test_compare_refuses_bad_numbers(tmp_path, capsys):
     assert main(["compare", "tiny", "--spp", "0", "--out-dir", str(tmp_path)]) == 2
+
+
+def test_compare_refuses_unknown_render_settings(tmp_path, capsys):
+    assert main(["compare", "tiny", "--set", "bogus=1", "--out-dir", str(tmp_path)]) == 2
+    assert "bogus" in capsys.readouterr().err

@@ -45,13 +45,17 @@ def test_interrupted_reference_resumes_from_the_cache(mi, tmp_path):
 
 
 def test_changed_scene_gets_a_new_cache_entry(mi, tmp_path):
+    from dataclasses import replace
+
     scene = scenes.build("tiny")
-    kw = dict(width=16, height=12, spp=8, spp_per_pass=8, progress=False, cache_dir=tmp_path)
+    kw = dict(width=24, height=18, spp=8, spp_per_pass=8, progress=False, cache_dir=tmp_path)
     a = render_reference(scene, **kw)
-    scene.sky.sun = None
+    scene.sky.sun = replace(scene.sky.sun, irradiance=scene.sky.sun.irradiance * 0.25)
     b = render_reference(scene, **kw)
     assert a.key != b.key and b.cached_spp == 0
-    assert b.image.mean() < a.image.mean()  # without the sun it is darker
+    # a weaker sun: the ground (lower half) is darker, the sky (upper rows) unchanged
+    assert b.image[12:].mean() < 0.85 * a.image[12:].mean()
+    np.testing.assert_allclose(b.image[:3], a.image[:3], rtol=1e-5)
 
 
 def test_bad_scene_data_is_refused_with_a_clear_error(mi):

@@ -172,12 +172,18 @@ def test_cli_exits_2_on_bad_scene(tmp_path, capsys):
     assert "not valid TOML" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name, expected", [("meadow", (2400, 3200)), ("meadow_100k", (100_000, 100_000))])
+@pytest.mark.parametrize(
+    "name, expected", [("meadow", (2400, 3200)), ("meadow_100k", (100_000, 100_000))]
+)
 def test_shipped_scenes_validate(name, expected):
     """The shipped scene files parse and place what their docs say (stand-in plants and sky)."""
     from lumifolia.scene.loader import uniform_sky
 
-    s = load_scene(shipped_scene_path(name), model_loader=model_loader, sky_loader=lambda spec: uniform_sky(1.0))
+    s = load_scene(
+        shipped_scene_path(name),
+        model_loader=model_loader,
+        sky_loader=lambda spec: uniform_sky(1.0),
+    )
     assert expected[0] <= s.n_instances <= expected[1]
     assert "main" in s.cameras and s.terrain is not None
     if name == "meadow":  # about 100 plants within 35 m of the origin, thousands beyond

@@ -36,11 +36,19 @@ def test_bench_json_cases(capsys, shared_data):
     assert r["memory"]["peak_rss_mb"] > 10
 
 
-def test_view_missing_scene_is_a_user_error(capsys, tmp_path):
+def test_view_missing_scene_is_a_user_error(capsys, tmp_path, monkeypatch):
+    monkeypatch.setenv("DISPLAY", ":12345")  # past the display check; the scene fails first
     rc = main(["view", str(tmp_path / "nope.toml"), "--frames", "1"])
     assert rc == 2
     err = capsys.readouterr().err
     assert "nope.toml" in err and "Traceback" not in err
+
+
+def test_view_without_display_is_a_user_error(capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["view", "--frames", "1"]) == 2
+    assert "DISPLAY" in capsys.readouterr().err
 
 
 def test_bench_rejects_bad_sizes(capsys):

@@ -64,6 +64,11 @@ def sample_points(occ: OcclusionScene, multi: bool = True) -> tuple[np.ndarray, 
     return pts, n
 
 
+def _poly2(n: np.ndarray) -> np.ndarray:
+    x, y, z = n[:, 0], n[:, 1], n[:, 2]
+    return np.stack([np.ones_like(x), x, y, z, x * x, y * y, z * z, x * y, y * z, z * x], axis=1)
+
+
 class _Lighting:
     """Sky SH, sky irradiance (order 3: the clamped cosine is ~band-limited to l ≤ 2), the sun."""
 
@@ -79,8 +84,15 @@ class _Lighting:
         self.sun_e = None if sun is None else np.asarray(sun.irradiance, np.float64)[:3]
         self.grid = sun_grid
 
+        # Bands l ≤ 2 on the sphere are exactly the polynomials of degree ≤ 2 in (x, y, z): fit
+        # them once, then a hit's sky irradiance is 10 multiply-adds instead of an SH evaluation.
+        fit_dirs = fibonacci_sphere(64)
+        self.poly = np.linalg.lstsq(
+            _poly2(fit_dirs), sh.eval_basis(fit_dirs, 3) @ self.irr3, rcond=None
+        )[0]
+
     def sky_irradiance(self, n: np.ndarray) -> np.ndarray:
-        return np.maximum(sh.eval_basis(n, 3) @ self.irr3, 0.0)
+        return np.maximum(_poly2(n) @ self.poly, 0.0)
 
     def shade(self, s: Surface) -> np.ndarray:
         """Radiance a hit sends back along the ray: one bounce of sky + sun (see module doc)."""

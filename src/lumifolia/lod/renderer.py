@@ -46,7 +46,8 @@ class FrameFlags:
     """Lighting terms (the viewer's toggles)."""
 
     shadows: bool = True
-    prt: bool = True  # indirect light from the per-instance environment (else flat ambient)
+    prt: bool = True  # level 0 indirect light by PRT (else unshadowed SH irradiance)
+    indirect_sh: bool = True  # per-instance SH environment (False: flat sky ambient, baseline)
     translucency: bool = True
     normal_maps: bool = True
     schlick: bool = True
@@ -578,7 +579,7 @@ class LodRenderer:
                 per_level[level] += int(idx.size)
                 stream = g.streams[level]
                 stream.write(self._instance_data(idx, f, sd, level))
-                if level == 0 and g.prt is not None:
+                if level == 0 and g.prt is not None and flags.prt and flags.indirect_sh:
                     tris += self._draw_prt(g, si, idx, stream, flags)
                 elif level < 2:
                     tris += self._draw_mesh(g, level, idx.size, stream, flags)
@@ -610,7 +611,7 @@ class LodRenderer:
         _u(prog, "u_sun_dir", tuple(map(float, self.sun_dir)))
         _u(prog, "u_sun_irr", tuple(map(float, self.sun_irr)))
         _u(prog, "u_shadows", use_shadows)
-        _u(prog, "u_use_sh", flags.prt)
+        _u(prog, "u_use_sh", flags.indirect_sh)
         _u(prog, "u_translucency", flags.translucency)
         _u(prog, "u_schlick", flags.schlick)
         _u(prog, "u_lod_colors", flags.lod_colors)

@@ -78,6 +78,13 @@ def _run(args: argparse.Namespace) -> dict:
             "--spp, --spp-per-pass and --max-depth must be ≥ 1, --width/--height ≥ 8"
         )
     settings = _parse_settings(args.render_set)
+    if settings:  # fail before minutes of path tracing, not after
+        try:
+            from lumifolia.render import RenderSettings
+
+            RenderSettings(**settings)
+        except TypeError as exc:
+            raise LumifoliaError(f"--set: unknown render setting ({exc})") from exc
     scene = load_compare_scene(args.scene)
     return compare(
         scene,

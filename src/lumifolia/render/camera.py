@@ -88,10 +88,10 @@ def auto_camera(
 ) -> Camera:
     """A camera that frames a box (2, 3) — a plant's bounds or, given a Scene, its plants.
 
-    It looks at the box centre from ``azimuth_deg`` (compass, from north towards east;
-    the default looks roughly north-east from the south-west… so a southern sun lights
-    the side we see) and a little above, at the distance where the box's bounding sphere
-    fills the vertical field of view (times ``margin``).
+    It looks at the box centre from compass ``azimuth_deg`` (from north towards east: the
+    camera stands on that side of the plant) and ``elevation_deg`` above, at the distance
+    where the box's bounding sphere fills the vertical field of view (times ``margin``).
+    default_stage puts it 40° off the sun's azimuth, so the lit side and the shadow show.
     """
     if isinstance(target, Scene):
         if target.species:

@@ -104,6 +104,37 @@ def _local_environments(scene, order: int) -> None:
     prepare_scene_lighting(scene, order=order, progress=True)
 
 
+LOD_INSTANCES = 256  # above this, full-detail drawing of every instance is hopeless on llvmpipe
+
+
+def _render_large(scene, camera, args, settings):
+    """Big scenes in full mode go through lumifolia.lod's LodRenderer (culling, LOD, impostors)."""
+    if scene.n_instances <= LOD_INSTANCES or settings.mode != "full":
+        return None
+    try:
+        from lumifolia.lod.renderer import FrameFlags, LodRenderer
+    except ImportError:
+        return None
+    import numpy as np
+
+    from lumifolia.render.context import shared_context
+
+    ctx = shared_context()
+    lr = LodRenderer(ctx, scene, progress=True, prt=settings.prt)
+    flags = FrameFlags(
+        shadows=settings.shadows,
+        prt=settings.prt,
+        translucency=settings.translucency,
+        normal_maps=settings.normal_maps,
+        sky=settings.sky,
+    )
+    lr.target(args.width, args.height)
+    stats = lr.render(camera, args.width, args.height, flags)
+    tex = lr.hdr_texture
+    data = np.frombuffer(tex.read(), np.float32).reshape(args.height, args.width, 4)
+    return np.ascontiguousarray(data[::-1, :, :3]), int(getattr(stats, "triangles", 0) or 0)
+
+
 def run(args: argparse.Namespace) -> dict:
     from lumifolia.render.camera import auto_camera
     from lumifolia.render.frame import default_renderer
@@ -140,19 +171,26 @@ def run(args: argparse.Namespace) -> dict:
         camera = next(iter(scene.cameras.values())) if scene.cameras else auto_camera(scene)
     if not args.no_local_env and scene.env_sh is None and settings.mode == "full" and settings.prt:
         _local_environments(scene, settings.sh_order)
-    transfers = transfers_for(scene, settings, progress=True)
-    renderer = default_renderer()
-    hdr = renderer.render(scene, camera, args.width, args.height, settings, transfers)
+    large = _render_large(scene, camera, args, settings)
+    if large is not None:
+        hdr, triangles = large
+        used = "lod"
+    else:
+        transfers = transfers_for(scene, settings, progress=True)
+        renderer = default_renderer()
+        hdr = renderer.render(scene, camera, args.width, args.height, settings, transfers)
+        triangles = renderer.stats.triangles if renderer.stats else 0
+        used = "direct"
     save_image(out, hdr, exposure=exposure_scale(hdr, settings.ev, settings.key_value))
-    stats = renderer.stats
     return {
         "out": str(out),
         "width": args.width,
         "height": args.height,
         "mode": args.mode,
         "seconds": round(time.perf_counter() - t0, 3),
-        "triangles": stats.triangles if stats else 0,
-        "instances": stats.instances if stats else 0,
+        "triangles": int(triangles),
+        "instances": scene.n_instances,
+        "renderer": used,
         "camera": camera.name,
         "scene": scene.name,
     }

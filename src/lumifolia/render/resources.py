@@ -28,6 +28,23 @@ INSTANCE_FORMAT = "4f 4f 4f 4f/i"
 INSTANCE_ATTRS = ("i_m0", "i_m1", "i_m2", "i_m3")
 
 
+class FlatArray:
+    """A flat array of vec4 records for shaders (a float texture read with texelFetch).
+
+    Shader storage buffers (GL 4.3) were measured too: on llvmpipe they were 10–30 % slower
+    for the per-vertex PRT than this texture path, so GL 3.3's texture is the only path.
+    """
+
+    def __init__(self, ctx: moderngl.Context, texels: np.ndarray):
+        self.obj = flat_texture(ctx, texels)
+
+    def use(self, unit: int) -> None:
+        self.obj.use(unit)
+
+    def release(self) -> None:
+        self.obj.release()
+
+
 def flat_texture(ctx: moderngl.Context, texels: np.ndarray, record: int = 1) -> moderngl.Texture:
     """RGBA32F texture holding ``texels`` (N, 4) row by row (see fetch_linear / flat_coord).
 
@@ -153,22 +170,20 @@ class ModelGPU:
                     f"transfer of {model.name!r} has {transfer.shadowed.shape[0]} vertices, "
                     f"the model {model.n_vertices}: recompute it"
                 )
-            self.transfer_tex = flat_texture(
+            self.transfer_tex = FlatArray(
                 ctx, transfer_texels(transfer.shadowed, transfer.interreflected)
             )
         else:
-            self.transfer_tex = flat_texture(
+            self.transfer_tex = FlatArray(
                 ctx, transfer_texels(unshadowed_transfer(normals, self.order), None)
             )
         self._normals = normals
-        self._fallback: moderngl.Texture | None = (
-            None if transfer is not None else self.transfer_tex
-        )
+        self._fallback: FlatArray | None = None if transfer is not None else self.transfer_tex
 
-    def fallback_transfer_tex(self) -> moderngl.Texture:
+    def fallback_transfer_tex(self) -> FlatArray:
         """Clamped-cosine transfer (unshadowed SH irradiance) for prt=False, built on first use."""
         if self._fallback is None:
-            self._fallback = flat_texture(
+            self._fallback = FlatArray(
                 self.ctx, transfer_texels(unshadowed_transfer(self._normals, self.order), None)
             )
         return self._fallback
@@ -195,7 +210,7 @@ class InstanceSet:
         self.count = int(m.shape[0])
         # column vectors: attribute i_mj is column j of the matrix
         self.buffer = ctx.buffer(np.ascontiguousarray(m.transpose(0, 2, 1)).tobytes())
-        self.env_tex = flat_texture(ctx, env_texels)
+        self.env_tex = FlatArray(ctx, env_texels)
 
     def release(self) -> None:
         self.buffer.release()
@@ -229,11 +244,11 @@ class TerrainGPU:
         if transfer is not None:
             t = np.zeros((v, 2, order * order), np.float32)
             t[:, 0] = np.asarray(transfer, np.float32)[:, : order * order]
-            self.transfer_tex = flat_texture(ctx, transfer_texels(t, None))
+            self.transfer_tex = FlatArray(ctx, transfer_texels(t, None))
         else:
-            self.transfer_tex = flat_texture(ctx, transfer_texels(unocc, None))
+            self.transfer_tex = FlatArray(ctx, transfer_texels(unocc, None))
         self.fallback_tex = (
-            flat_texture(ctx, transfer_texels(unocc, None))
+            FlatArray(ctx, transfer_texels(unocc, None))
             if transfer is not None
             else self.transfer_tex
         )

@@ -48,9 +48,11 @@ def expand(name: str, seen: set[str] | None = None) -> str:
     return "\n".join(out)
 
 
-def preprocess(name: str, defines: dict[str, object] | None = None) -> str:
+def preprocess(
+    name: str, defines: dict[str, object] | None = None, version: str = GLSL_VERSION
+) -> str:
     """Complete compilable source: version line, defines, expanded body."""
-    lines = [GLSL_VERSION]
+    lines = [version]
     for key, value in (defines or {}).items():
         lines.append(f"#define {key} {'' if value is True else value}".rstrip())
     lines.append(expand(name))
@@ -62,10 +64,11 @@ def build_program(
     vertex: str,
     fragment: str,
     defines: dict[str, object] | None = None,
+    version: str = GLSL_VERSION,
 ) -> moderngl.Program:
     """Compile and link a program from two shader files (with the same defines)."""
-    vs = preprocess(vertex, defines)
-    fs = preprocess(fragment, defines)
+    vs = preprocess(vertex, defines, version)
+    fs = preprocess(fragment, defines, version)
     try:
         return ctx.program(vertex_shader=vs, fragment_shader=fs)
     except moderngl.Error as exc:  # compile errors are bugs, but say where

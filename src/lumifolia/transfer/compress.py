@@ -53,9 +53,11 @@ class CPCA:
     weights: np.ndarray  # (N, M) float32
 
     def reconstruct(self) -> np.ndarray:
-        return self.means[self.labels] + np.einsum(
-            "nm,nmd->nd", self.weights, self.basis[self.labels]
-        )
+        out = np.empty((self.labels.shape[0], self.means.shape[1]), np.float32)
+        for c in range(self.means.shape[0]):  # per cluster: no (N, M, D) gather
+            idx = np.nonzero(self.labels == c)[0]
+            out[idx] = self.means[c] + self.weights[idx] @ self.basis[c]
+        return out
 
     def floats(self) -> int:
         """Stored numbers (weights + labels + per-cluster tables)."""
@@ -71,8 +73,11 @@ def _fit_clusters(x: np.ndarray, labels: np.ndarray, k: int, m: int):
         if xc.shape[0] == 0:
             continue
         means[c] = xc.mean(axis=0)
-        _, _, vt = np.linalg.svd(xc - means[c], full_matrices=False)
-        basis[c, : min(m, vt.shape[0])] = vt[:m]
+        r = (xc - means[c]).astype(np.float64)
+        # Principal axes from the D×D scatter matrix (eigh): far cheaper than an SVD of the rows.
+        _, vecs = np.linalg.eigh(r.T @ r)
+        top = vecs[:, ::-1][:, : min(m, d)].T
+        basis[c, : top.shape[0]] = top
     return means, basis
 
 
@@ -121,5 +126,8 @@ def cpca_fit(
             new[better] = c
         labels = new
         means, basis = _fit_clusters(x, labels, k, components)
-    weights = np.einsum("nd,nmd->nm", x - means[labels], basis[labels])
+    weights = np.zeros((x.shape[0], basis.shape[1]), np.float32)
+    for c in range(k):
+        idx = np.nonzero(labels == c)[0]
+        weights[idx] = (x[idx] - means[c]) @ basis[c].T
     return CPCA(labels.astype(np.int32), means, basis, weights.astype(np.float32))

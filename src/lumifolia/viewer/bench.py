@@ -101,7 +101,7 @@ def run_bench(
         "cases": [],
         "memory": {},
     }
-    small = [c for c in cases if c in ("1", "100")]
+    small = [c for c in cases if c in ("1", "100", "100lod")]
     if small:
         from lumifolia.plants import load_plant
         from lumifolia.sky import default_sky_path, load_skylight
@@ -109,10 +109,30 @@ def run_bench(
         model = load_plant(plant)
         sky = load_skylight(default_sky_path())
         for c in small:
-            n = int(c)
+            n = int(c.removesuffix("lod"))
             sc, r = _small_scene(model, sky, n)
             cams = _path_small(n, r, float(model.bounds[1][1]), frames + 2)
             name = f"{n} plant{'s' if n > 1 else ''}, full quality"
+            if c.endswith("lod"):
+                lr = LodRenderer(ctx, sc, prt=prt)
+
+                def draw_lod(cam, lr=lr):
+                    lr.render(cam, width, height)
+
+                ms = _time(draw_lod, cams, ctx)
+                lr.release()
+                med, p95 = _stats(ms)
+                result["cases"].append(
+                    {
+                        "name": f"{n} plants, LOD",
+                        "plants": n,
+                        "median_ms": med,
+                        "p95_ms": p95,
+                        "mode": "lod",
+                        "rss_mb": _rss_mb(),
+                    }
+                )
+                continue
             try:
                 from lumifolia.render import FrameRenderer, RenderSettings
 

@@ -50,7 +50,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--plant", default="broadleaf", help="species or plant file for the 1/100-plant cases"
     )
     b.add_argument("--scene", default="meadow_100k", help="the large scene (file or shipped name)")
-    b.add_argument("--cases", default="1,100,100k", help="comma list of cases: 1, 100, 100k")
+    b.add_argument(
+        "--cases",
+        default="1,100,100k",
+        help="comma list of cases: 1, 100, 100k (and 100lod: the 100 plants with LOD)",
+    )
     b.add_argument(
         "--no-envlight", action="store_true", help="100k scene without local environments"
     )
@@ -69,6 +73,15 @@ def _view(args: argparse.Namespace) -> dict:
         raise LumifoliaError("--width/--height must be at least 16 pixels")
     if not args.quality > 0:
         raise LumifoliaError("--quality must be > 0")
+    import os
+    import sys
+
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        raise LumifoliaError(
+            "no display: set DISPLAY (e.g. `Xvfb :99 & export DISPLAY=:99`) to open the viewer"
+        )
     scene = load_view_scene(args.scene, envlight=not args.no_envlight)
     app = ViewerApp(
         scene,
@@ -95,7 +108,7 @@ def _bench(args: argparse.Namespace) -> dict:
         raise LumifoliaError("--width/--height must be at least 16 pixels")
     if args.frames < 1:
         raise LumifoliaError("--frames must be at least 1")
-    unknown = set(args.cases.split(",")) - {"1", "100", "100k", ""}
+    unknown = set(args.cases.split(",")) - {"1", "100", "100lod", "100k", ""}
     if unknown:
         raise LumifoliaError(f"--cases: unknown case(s) {sorted(unknown)}; use 1, 100, 100k")
 

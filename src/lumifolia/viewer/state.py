@@ -107,6 +107,7 @@ class ViewerState:
         return {
             "shadows": self.shadows,
             "prt": self.prt and full,
+            "indirect_sh": full,
             "translucency": self.translucency and full,
             "normal_maps": self.normal_maps and full,
             "schlick": full,

@@ -10,13 +10,13 @@
 uniform sampler2D u_transfer;
 uniform sampler2D u_env;
 uniform int u_vertex_offset;  // first vertex of this part in the model's concatenation
-uniform int u_instance_base;  // first instance of this draw in the env texture
+uniform int u_instance_base;  // first instance of this draw in the env array
 
 void prt_irradiance(int vertex, int instance, out vec3 e0, out vec3 e1) {
-    ivec2 tb = flat_coord(u_transfer, vertex * 2 * SH_N);    // records of 2*SH_N texels,
-    ivec2 eb = flat_coord(u_env, instance * 2 * SH_N);       // never split across rows
     e0 = vec3(0.0);
     e1 = vec3(0.0);
+    ivec2 tb = flat_coord(u_transfer, vertex * 2 * SH_N);    // records of 2*SH_N texels,
+    ivec2 eb = flat_coord(u_env, instance * 2 * SH_N);       // never split across rows
     for (int k = 0; k < SH_N; ++k) {
         vec3 l_res = texelFetch(u_env, eb + ivec2(k, 0), 0).rgb;
         vec3 l_tot = texelFetch(u_env, eb + ivec2(SH_N + k, 0), 0).rgb;
