@@ -50,6 +50,13 @@ class Clustering:
     threshold: float
     criterion: str
     positional: bool = True  # splits in position only: locate() finds a plant's cluster by position
+    # mixed-order store (see cluster_environments(high_band_factor=...)): the clusters keep
+    # only bands l < low_order; bands l ≥ low_order come from the coarser ``high`` clustering,
+    # cluster c using high cluster ``high_of_cluster[c]``. ``maps`` is then the expanded view
+    # (own low bands + the high cluster's high bands), so every consumer works unchanged.
+    low_order: int | None = None
+    high: Clustering | None = None
+    high_of_cluster: np.ndarray | None = None
 
     @property
     def n_clusters(self) -> int:
@@ -60,11 +67,19 @@ class Clustering:
         or one cluster index per instance (uint16 up to 65,536 clusters, else uint32)."""
         c, m = self.n_clusters, len(self.node_offset)
         maps = self.maps[0].size * 4 * c if c else 0
+        extra = 0
+        if self.high is not None and c:
+            # low bands per cluster, plus the high clustering's high bands, its centroids and
+            # radii, and a uint16/uint32 table cluster → high cluster
+            lo, n2 = self.low_order**2, self.maps.shape[1]
+            maps = lo * 3 * 4 * c
+            hc = self.high.n_clusters
+            extra = (n2 - lo) * 3 * 4 * hc + hc * 4 * 4 + c * (2 if hc <= 65536 else 4)
         if self.positional:
             index = m * (3 * 4 + 4 + 2 * 4 + 4)
         else:
             index = len(self.labels) * (2 if c <= 65536 else 4)
-        return int(maps + c * 4 * 4 + index)
+        return int(maps + c * 4 * 4 + index + extra)
 
     def locate(self, positions: np.ndarray) -> np.ndarray:
         """Cluster of each position by walking the BSP tree (vectorised), (P,)."""
@@ -112,8 +127,20 @@ def cluster_environments(
     max_clusters: int | None = None,
     feature_weight: float = 0.0,
     length_scale: float = 50.0,
+    high_band_factor: float | None = None,
+    low_order: int = 3,
 ) -> Clustering:
-    """Iterated partitioning of instances at ``positions`` (N, 3) with environments (N, n², 3)."""
+    """Iterated partitioning of instances at ``positions`` (N, 3) with environments (N, n², 3).
+
+    ``high_band_factor`` (> 0): a mixed-order store. Irradiance — the clustering's error
+    measure — depends on bands l ≤ 2 (plus a little of l = 4: the clamped cosine's A₄ = π/24),
+    so the clusters keep only bands l < ``low_order``, and bands l ≥ ``low_order`` are kept by
+    a second, coarser clustering at threshold ``high_band_factor × threshold``. Worst-first
+    splitting with the same split rule makes the coarse partition an ancestor of the fine
+    one (nested), so each fine cluster has exactly one coarse cluster. ``storage_bytes``
+    counts what is really stored (low bands of the fine clusters, high bands of the coarse
+    ones, both centroid sets, the table). Threshold 0 stays exact.
+    """
     if criterion not in ("mean", "max"):
         raise ValueError(f"unknown cluster error criterion {criterion!r} (mean, max)")
     pos = np.asarray(positions, np.float64)
@@ -187,9 +214,35 @@ def cluster_environments(
         rad.append(float(np.sqrt(((pos[idx] - c) ** 2).sum(1).mean())))
         cerr.append(errs[nid])
     order = envs.shape[1]
+    maps_arr = np.asarray(maps, np.float32).reshape(-1, order, 3)
+    high, high_of = None, None
+    lo = low_order * low_order
+    if high_band_factor is not None and high_band_factor > 0 and order > lo and n:
+        high = cluster_environments(
+            pos,
+            envs,
+            threshold * high_band_factor,
+            criterion,
+            max_clusters,
+            feature_weight,
+            length_scale,
+        )
+        # nested partitions: every member of a fine cluster is in the same coarse cluster;
+        # take the most common one (only differs from "the" one when max_clusters cut the run)
+        n_c = len(maps_arr)
+        pair = labels * high.n_clusters + high.labels
+        uniq, cnt = np.unique(pair, return_counts=True)
+        best = np.full(n_c, -1, np.int64)
+        best_cnt = np.zeros(n_c, np.int64)
+        for u, k in zip(uniq, cnt):
+            fc = u // high.n_clusters
+            if k > best_cnt[fc]:
+                best_cnt[fc], best[fc] = k, u % high.n_clusters
+        high_of = best
+        maps_arr[:, lo:] = high.maps[high_of, lo:]
     return Clustering(
         centroids=np.asarray(cents, np.float64).reshape(-1, 3),
-        maps=np.asarray(maps, np.float32).reshape(-1, order, 3),
+        maps=maps_arr,
         radius=np.asarray(rad),
         errors=np.asarray(cerr),
         labels=labels,
@@ -200,4 +253,7 @@ def cluster_environments(
         threshold=float(threshold),
         criterion=criterion,
         positional=feature_weight == 0,
+        low_order=low_order if high is not None else None,
+        high=high,
+        high_of_cluster=high_of,
     )

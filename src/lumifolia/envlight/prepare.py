@@ -25,7 +25,10 @@ from lumifolia.envlight.proxies import CrownProxy, build_proxy
 from lumifolia.scene.types import Scene
 
 VERSION = "envlight-1"
-DEFAULT_THRESHOLD = 0.05
+DEFAULT_THRESHOLD = 0.04
+# mixed-order store: clusters keep bands l ≤ 2 (what irradiance needs); bands 3–4 come from a
+# coarser clustering at DEFAULT_HIGH_BAND_FACTOR × threshold (see cluster_environments)
+DEFAULT_HIGH_BAND_FACTOR = 2.0
 DEFAULT_CRITERION = "max"
 DEFAULT_FEATURE_WEIGHT = (
     100.0  # split mostly in (log-irradiance) feature space; position breaks ties
@@ -168,6 +171,7 @@ def prepare_scene_lighting(
     progress: bool = True,
     use_cache: bool = True,
     feature_weight: float = DEFAULT_FEATURE_WEIGHT,
+    high_band_factor: float | None = DEFAULT_HIGH_BAND_FACTOR,
 ) -> LightingResult:
     """Fill ``scene.env_sh`` with interpolated local environments; return them with statistics."""
     env, secs_env, cached, mode = compute_local_environments(
@@ -175,7 +179,14 @@ def prepare_scene_lighting(
     )
     pos = instance_positions(scene)
     t0 = time.perf_counter()
-    cl = cluster_environments(pos, env, threshold, criterion, feature_weight=feature_weight)
+    cl = cluster_environments(
+        pos,
+        env,
+        threshold,
+        criterion,
+        feature_weight=feature_weight,
+        high_band_factor=high_band_factor,
+    )
     rec = interpolate_environments(cl, pos, k=k, labels=cl.labels)
     secs_cl = time.perf_counter() - t0
     scene.env_sh = split_by_species(scene, rec)
@@ -190,6 +201,8 @@ def prepare_scene_lighting(
         "feature_weight": feature_weight,
         "storage_ratio": cl.storage_bytes() / per_inst_bytes if n else 0.0,
         "storage_ratio_maps_only": cl.n_clusters / n if n else 0.0,
+        "high_band_factor": high_band_factor,
+        "high_band_clusters": cl.high.n_clusters if cl.high is not None else None,
         **evaluate(env, rec),
         "seconds_local_env": secs_env,
         "seconds_clustering": secs_cl,

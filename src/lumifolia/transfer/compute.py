@@ -38,6 +38,9 @@ from lumifolia.transfer.types import Transfer
 # Ray origins move off the surface by this fraction of the bounding-box diagonal.
 OFFSET_FRACTION = 1e-4
 INTERPOLATIONS = ("stochastic", "barycentric")
+# Cut-out faces are split into this many² sub-triangles for the ray caster, and those over
+# only transparent texels are dropped (raycast.RayCaster._subdivide): far fewer re-casts.
+ALPHA_SUBDIVIDE = 8
 
 
 @dataclass
@@ -89,17 +92,17 @@ def _chunk_rays(ctx: _Context, a: int, b: int):
     c = cosn[vi, ki]
     side = (c < 0.0).astype(np.int64)
     d = np.ascontiguousarray(dirs[ki, vi])
-    off = (ctx.eps * np.where(side == 1, -1.0, 1.0)).astype(np.float32)
+    off = np.array([ctx.eps, -ctx.eps], np.float32)
     # Off the surface along the side's normal, then half that distance back along the ray: the
     # start lies strictly inside the side's half-space (a thin leaf never hits its own plane), and
     # a face meeting the vertex at a concave crease (box edge, leaf on a twig) is still hit.
-    o = (
-        ctx.mesh.positions[a + vi]
-        + ctx.mesh.inset[a + vi]
-        + off[:, None] * n[vi]
-        - (0.5 * ctx.eps) * d
-    )
-    return vi, ki, side, np.ascontiguousarray(o, np.float32), d, np.abs(c)
+    # The per-(vertex, side) part is formed once per chunk (Vc×2 points) and gathered once.
+    start = (ctx.mesh.positions[a:b] + ctx.mesh.inset[a:b])[:, None, :] + off[None, :, None] * n[
+        :, None, :
+    ]
+    o = start[vi, side]
+    o -= np.float32(0.5 * ctx.eps) * d
+    return vi, ki, side, o, d, np.abs(c)
 
 
 def _trace_chunk(ctx: _Context, a: int, b: int) -> dict:
@@ -178,6 +181,7 @@ def run_transfer(
     reuse: bool = True,
     measure_raw: bool = False,
     robust: bool = False,
+    alpha_subdivide: int = ALPHA_SUBDIVIDE,
 ) -> TransferRun:
     """compute_transfer with a report: timings, ray counts, cache use, raw Embree rate."""
     _validate(order, samples, bounces, interpolation)
@@ -207,7 +211,9 @@ def run_transfer(
     timings: dict = {}
     t0 = time.perf_counter()
     mesh = flatten(model)
-    caster = caster_for_mesh(mesh, threads=threads, robust=robust)
+    caster = caster_for_mesh(
+        mesh, threads=threads, robust=robust, alpha_subdivide=alpha_subdivide
+    )
     base = fibonacci_sphere(int(samples))
     ctx = _Context(
         mesh=mesh,
@@ -367,6 +373,7 @@ def bounce_operator(
     interpolation: str = "stochastic",
     threads: int = 2,
     robust: bool = False,
+    alpha_subdivide: int = ALPHA_SUBDIVIDE,
 ):
     """Trace a plant once (no cache) → (W, FlatMesh).
 
@@ -378,7 +385,9 @@ def bounce_operator(
     base = fibonacci_sphere(int(samples))
     ctx = _Context(
         mesh=mesh,
-        caster=caster_for_mesh(mesh, threads=threads, robust=robust),
+        caster=caster_for_mesh(
+            mesh, threads=threads, robust=robust, alpha_subdivide=alpha_subdivide
+        ),
         order=1,
         samples=int(samples),
         seed=int(seed),

@@ -65,6 +65,7 @@ class RayCaster:
         threads: int = 2,
         batch: int = 262144,
         max_layers: int = 64,
+        alpha_subdivide: int = 0,
     ) -> None:
         from embreex import rtcore_scene as rtcs
         from embreex.mesh_construction import TriangleMesh
@@ -76,6 +77,7 @@ class RayCaster:
         if not np.isfinite(pos).all():
             raise LumifoliaError("ray caster: vertex positions hold NaN/Inf")
         self.faces = fcs
+        self._positions = pos
         self.threads = max(1, int(threads))
         self.batch = max(1024, int(batch))
         self.max_layers = int(max_layers)
@@ -83,11 +85,14 @@ class RayCaster:
         self.scale = float(np.linalg.norm(hi - lo)) or 1.0
         # Step past a transparent hit: far above float32 round-off at the model's size.
         self.pass_eps = 2e-6 * self.scale
-        self._scene = rtcs.EmbreeScene(robust=robust)
-        self._mesh = TriangleMesh(self._scene, pos, fcs)
+        self._robust = bool(robust)
         self._lock = threading.Lock()
         self.alpha_recasts = 0  # rays re-cast through transparent texels (all calls)
         self._has_alpha = False
+        # Sub-triangle → original face and barycentric map (None: the scene is the input mesh).
+        self._parent: np.ndarray | None = None
+        self._plain_scene = None
+        scene_pos, scene_faces = pos, fcs
         if face_mask is not None and len(masks) and (np.asarray(face_mask) >= 0).any():
             if uvs is None:
                 raise LumifoliaError("ray caster: alpha-tested faces need uvs")
@@ -95,12 +100,19 @@ class RayCaster:
             if fm.shape[0] != fcs.shape[0]:
                 raise LumifoliaError("ray caster: face_mask must have one entry per face")
             self._has_alpha = True
+            masks = [np.asarray(m, bool) for m in masks]
+            uvs = np.asarray(uvs, np.float32).reshape(-1, 2)
+            if int(alpha_subdivide) > 1:
+                scene_pos, scene_faces, uvs, fm = self._subdivide(
+                    pos, fcs, uvs, fm, masks, int(alpha_subdivide)
+                )
+                fcs = scene_faces
             sizes = np.array([m.shape for m in masks], np.int64)  # (M, 2) rows, cols
             offs = np.concatenate([[0], np.cumsum(sizes[:, 0] * sizes[:, 1])[:-1]])
             cut = fm >= 0
             # Everything per face, so a hit needs one gather per quantity (no double indirection).
             self._face_cut = cut
-            # (F, 3) int64: texture width, height, offset into the flat masks.
+            # (F, 3) int32: texture width, height, offset into the flat masks.
             self._face_tex = np.stack(
                 [
                     np.where(cut, sizes[np.maximum(fm, 0), 1], 1),
@@ -108,13 +120,106 @@ class RayCaster:
                     np.where(cut, offs[np.maximum(fm, 0)], 0),
                 ],
                 axis=1,
-            ).astype(np.int64)
+            ).astype(np.int32)
             fuv = np.asarray(uvs, np.float32)[fcs]  # (F, 3, 2)
             # (F, 6) float32: uv0, uv1 - uv0, uv2 - uv0.
             self._face_uv = np.ascontiguousarray(
                 np.concatenate([fuv[:, 0], fuv[:, 1] - fuv[:, 0], fuv[:, 2] - fuv[:, 0]], axis=1)
             )
             self._mask_flat = np.concatenate([np.asarray(m, bool).reshape(-1) for m in masks])
+        self.scene_triangles = int(scene_faces.shape[0])
+        self._scene = rtcs.EmbreeScene(robust=robust)
+        self._mesh = TriangleMesh(self._scene, scene_pos, scene_faces)
+
+    def _subdivide(self, pos, fcs, uvs, fm, masks, k):
+        """Split every cut-out face into k² sub-triangles and classify each against its texels.
+
+        Why: a leaf quad is mostly transparent texels, and each ray that lands on one costs a
+        full closest-hit re-cast. A sub-triangle whose texels (its UV bounding box plus one
+        texel of margin, so nearest-texel round-off cannot escape it) are all transparent
+        is dropped from the scene: rays pass it without a re-cast. One whose texels are all
+        opaque becomes an opaque face (no texel look-up). The rest keep the alpha test on
+        their own UVs. Hits are mapped back to the original face and its barycentrics, so
+        callers see the input mesh. Sub-triangles whose UVs straddle a wrap-around seam stay
+        alpha-tested. Exact: a ray through a dropped sub-triangle would have passed anyway.
+        """
+        cut_idx = np.nonzero(fm >= 0)[0]
+        # Barycentric grid of one face: points (i, j) with u = i/k, v = j/k.
+        ii, jj = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
+        ok = ii + jj <= k
+        gi, gj = ii[ok], jj[ok]
+        gid = -np.ones((k + 1, k + 1), np.int64)
+        gid[gi, gj] = np.arange(gi.size)
+        tri = []
+        for i in range(k):
+            for j in range(k - i):
+                tri.append((gid[i, j], gid[i + 1, j], gid[i, j + 1]))
+                if i + j <= k - 2:
+                    tri.append((gid[i + 1, j], gid[i + 1, j + 1], gid[i, j + 1]))
+        tri = np.array(tri, np.int64)  # (k², 3) indices into the grid, winding kept
+        bu, bv = gi / k, gj / k  # (G,)
+        bary = np.stack([1.0 - bu - bv, bu, bv], axis=1)  # (G, 3)
+        fp = pos[fcs[cut_idx]].astype(np.float64)  # (C, 3, 3)
+        fuv = uvs[fcs[cut_idx]].astype(np.float64)  # (C, 3, 2)
+        gpos = np.einsum("gk,ckx->cgx", bary, fp)  # (C, G, 3)
+        guv = np.einsum("gk,ckx->cgx", bary, fuv)  # (C, G, 2)
+        # Corners exactly on the original vertices (no round-off at shared edges' ends).
+        gpos[:, gid[0, 0]], gpos[:, gid[k, 0]], gpos[:, gid[0, k]] = fp[:, 0], fp[:, 1], fp[:, 2]
+        ng, ns = gi.size, tri.shape[0]
+        suv = guv[:, tri]  # (C, k², 3, 2)
+        # Classify each sub-triangle with a summed-area table of its mask's opacity.
+        state = np.full((cut_idx.size, ns), 2, np.int8)  # 0 drop, 1 opaque, 2 alpha-tested
+        mat = fm[cut_idx]
+        for m_i, m in enumerate(masks):
+            sel = np.nonzero(mat == m_i)[0]
+            if sel.size == 0:
+                continue
+            h, w = m.shape
+            sat = np.zeros((h + 1, w + 1), np.int64)
+            sat[1:, 1:] = np.cumsum(np.cumsum(m, axis=0), axis=1)
+            t = suv[sel]
+            lo, hi = t.min(axis=2), t.max(axis=2)  # (S, k², 2)
+            shift = np.floor(lo)
+            lo, hi = lo - shift, hi - shift
+            inside = hi[..., 0] < 1.0
+            inside &= hi[..., 1] < 1.0
+            c0 = np.clip(np.floor(lo[..., 0] * w).astype(np.int64) - 1, 0, w - 1)
+            c1 = np.clip(np.floor(hi[..., 0] * w).astype(np.int64) + 1, 0, w - 1)
+            r0 = np.clip(np.floor(lo[..., 1] * h).astype(np.int64) - 1, 0, h - 1)
+            r1 = np.clip(np.floor(hi[..., 1] * h).astype(np.int64) + 1, 0, h - 1)
+            opaque = sat[r1 + 1, c1 + 1] - sat[r0, c1 + 1] - sat[r1 + 1, c0] + sat[r0, c0]
+            area = (r1 - r0 + 1) * (c1 - c0 + 1)
+            st = np.where(opaque == 0, 0, np.where(opaque == area, 1, 2)).astype(np.int8)
+            state[sel] = np.where(inside, st, 2)
+        keep_c, keep_s = np.nonzero(state > 0)
+        # New vertices: every face's grid (unused grid points are harmless for Embree).
+        base_v = pos.shape[0]
+        new_pos = np.concatenate([pos, gpos.reshape(-1, 3).astype(np.float32)])
+        new_uvs = np.concatenate([uvs, guv.reshape(-1, 2).astype(np.float32)])
+        sub_faces = base_v + keep_c[:, None] * ng + tri[keep_s]
+        uncut = np.nonzero(fm < 0)[0]
+        faces = np.concatenate([fcs[uncut].astype(np.int64), sub_faces]).astype(np.int32)
+        new_fm = np.concatenate(
+            [np.full(uncut.size, -1, np.int32), np.where(state[keep_c, keep_s] == 1, -1, mat[keep_c])]
+        ).astype(np.int32)
+        parent = np.concatenate([uncut, cut_idx[keep_c]]).astype(np.int32)
+        # Barycentric map: (u, v)_parent = c0 + u'·(c1 - c0) + v'·(c2 - c0) of the sub-triangle.
+        cb = np.stack([bu, bv], axis=1)[tri[keep_s]]  # (K, 3, 2)
+        bmap = np.zeros((faces.shape[0], 6), np.float32)
+        bmap[: uncut.size] = (0.0, 0.0, 1.0, 0.0, 0.0, 1.0)
+        bmap[uncut.size :, 0:2] = cb[:, 0]
+        bmap[uncut.size :, 2:4] = cb[:, 1] - cb[:, 0]
+        bmap[uncut.size :, 4:6] = cb[:, 2] - cb[:, 0]
+        self._parent = parent
+        self._bmap = bmap
+        self.subdivision = {
+            "k": k,
+            "cut_faces": int(cut_idx.size),
+            "dropped": int((state == 0).sum()),
+            "opaque": int((state == 1).sum()),
+            "alpha_tested": int((state == 2).sum()),
+        }
+        return new_pos, faces, new_uvs, new_fm
 
     @property
     def has_alpha(self) -> bool:
@@ -141,7 +246,10 @@ class RayCaster:
         uv -= np.floor(uv)  # wrap (repeat)
         col = np.minimum((uv[:, 0] * tex[:, 0]).astype(np.int64), tex[:, 0] - 1)
         row = np.minimum((uv[:, 1] * tex[:, 1]).astype(np.int64), tex[:, 1] - 1)
-        out[idx] = ~self._mask_flat[tex[:, 2] + row * tex[:, 0] + col]
+        row *= tex[:, 0]
+        row += col
+        row += tex[:, 2]
+        out[idx] = ~self._mask_flat[row]
         return out
 
     # --- single batches (one thread) ---------------------------------------------------------
@@ -155,29 +263,49 @@ class RayCaster:
         prim = np.array(r["primID"], np.int32)
         u = np.array(r["u"], np.float32)
         v = np.array(r["v"], np.float32)
-        t = np.where(prim >= 0, r["tfar"], np.inf).astype(np.float32)
+        t = np.where(prim >= 0, r["tfar"], np.float32(np.inf)).astype(np.float32)
         if self._has_alpha:
-            active = np.arange(prim.shape[0])
+            # Only the rays on a transparent texel are re-cast; their origin, direction and tmax
+            # are compacted once per layer from the previous layer's (shrinking) arrays, never
+            # gathered again from the whole batch.
+            active = np.nonzero(self.transparent(prim, u, v))[0]
+            oc, dc = o[active], d[active]
+            tc = None if tmax is None else tmax[active]
+            tact = t[active]
             recasts = 0
-            for _ in range(self.max_layers):
-                tr = self.transparent(prim[active], u[active], v[active])
-                active = active[tr]
-                if active.size == 0:
-                    break
+            layers = 0
+            while active.size and layers < self.max_layers:
+                layers += 1
                 recasts += active.size
-                adv = t[active] + self.pass_eps
-                o2 = np.ascontiguousarray(o[active] + adv[:, None] * d[active], np.float32)
-                d2 = np.ascontiguousarray(d[active])
-                tm = None if tmax is None else np.maximum(tmax[active] - adv, 1e-30)
-                r2 = self._run(o2, d2, tm)
+                adv = tact + np.float32(self.pass_eps)
+                o2 = oc + adv[:, None] * dc
+                tm = None if tc is None else np.maximum(tc - adv, np.float32(1e-30))
+                r2 = self._run(o2, dc, tm)
                 p2 = np.asarray(r2["primID"], np.int32)
-                prim[active] = p2
-                u[active] = r2["u"]
-                v[active] = r2["v"]
-                t[active] = np.where(p2 >= 0, adv + r2["tfar"], np.inf)
-            # Rays still on a transparent texel after max_layers count as blocked (documented).
+                u2 = np.asarray(r2["u"], np.float32)
+                v2 = np.asarray(r2["v"], np.float32)
+                t2 = np.where(p2 >= 0, adv + r2["tfar"], np.float32(np.inf)).astype(np.float32)
+                # Rays still on a transparent texel after max_layers count as blocked (documented).
+                again = self.transparent(p2, u2, v2) if layers < self.max_layers else None
+                if again is None or not again.any():
+                    prim[active], u[active], v[active], t[active] = p2, u2, v2, t2
+                    break
+                done = ~again
+                fin = active[done]
+                prim[fin], u[fin], v[fin], t[fin] = p2[done], u2[done], v2[done], t2[done]
+                active, oc, dc, tact = active[again], oc[again], dc[again], t2[again]
+                if tc is not None:
+                    tc = tc[again]
             with self._lock:
                 self.alpha_recasts += recasts
+        if self._parent is not None:
+            h = np.nonzero(prim >= 0)[0]
+            sp = prim[h]
+            bm = self._bmap[sp]
+            uh, vh = u[h], v[h]
+            u[h] = bm[:, 0] + uh * bm[:, 2] + vh * bm[:, 4]
+            v[h] = bm[:, 1] + uh * bm[:, 3] + vh * bm[:, 5]
+            prim[h] = self._parent[sp]
         return Hits(prim, u, v, t)
 
     # --- batched, threaded -------------------------------------------------------------------
@@ -248,8 +376,21 @@ class RayCaster:
     ) -> np.ndarray:
         """Plain Embree closest hit (no alpha, no post-processing): the reference rate."""
         o, d, _ = self._prepare(origins, dirs, None)
+        scene = self._scene
+        if self._parent is not None:
+            # The reference is Embree on the input triangles, not on the cut-out-trimmed scene.
+            with self._lock:
+                if self._plain_scene is None:
+                    from embreex import rtcore_scene as rtcs
+                    from embreex.mesh_construction import TriangleMesh
+
+                    self._plain_scene = rtcs.EmbreeScene(robust=self._robust)
+                    self._plain_mesh = TriangleMesh(self._plain_scene, self._positions, self.faces)
+                scene = self._plain_scene
         parts = self._map(
-            lambda a, b: self._run(o[a:b], d[a:b], None)["primID"], o.shape[0], threads
+            lambda a, b: scene.run(o[a:b], d[a:b], dists=None, output=True)["primID"],
+            o.shape[0],
+            threads,
         )
         return np.concatenate(parts) if parts else np.zeros(0, np.int32)
 
