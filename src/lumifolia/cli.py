@@ -65,7 +65,9 @@ def _jsonable(obj: Any) -> Any:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="lumifolia",
-        description="Real-time vegetation rendering under real HDR skies with physically grounded light.",
+        description=(
+            "Real-time vegetation rendering under real HDR skies with physically grounded light."
+        ),
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:

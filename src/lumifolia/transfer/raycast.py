@@ -191,16 +191,25 @@ class RayCaster:
             area = (r1 - r0 + 1) * (c1 - c0 + 1)
             st = np.where(opaque == 0, 0, np.where(opaque == area, 1, 2)).astype(np.int8)
             state[sel] = np.where(inside, st, 2)
+        # A face with nothing to drop stays one triangle (alpha-tested, or opaque if all its
+        # sub-triangles are): more triangles make every Embree ray slower, so split only where
+        # the split removes transparent area.
+        whole = ~(state == 0).any(axis=1)
+        all_opaque = (state == 1).all(axis=1)
+        state[whole] = -1
         keep_c, keep_s = np.nonzero(state > 0)
         # New vertices: every face's grid (unused grid points are harmless for Embree).
         base_v = pos.shape[0]
         new_pos = np.concatenate([pos, gpos.reshape(-1, 3).astype(np.float32)])
         new_uvs = np.concatenate([uvs, guv.reshape(-1, 2).astype(np.float32)])
         sub_faces = base_v + keep_c[:, None] * ng + tri[keep_s]
-        uncut = np.nonzero(fm < 0)[0]
+        uncut = np.concatenate([np.nonzero(fm < 0)[0], cut_idx[whole]])
+        uncut_fm = np.concatenate(
+            [np.full(int((fm < 0).sum()), -1, np.int32), np.where(all_opaque, -1, mat)[whole]]
+        )
         faces = np.concatenate([fcs[uncut].astype(np.int64), sub_faces]).astype(np.int32)
         new_fm = np.concatenate(
-            [np.full(uncut.size, -1, np.int32), np.where(state[keep_c, keep_s] == 1, -1, mat[keep_c])]
+            [uncut_fm, np.where(state[keep_c, keep_s] == 1, -1, mat[keep_c])]
         ).astype(np.int32)
         parent = np.concatenate([uncut, cut_idx[keep_c]]).astype(np.int32)
         # Barycentric map: (u, v)_parent = c0 + u'·(c1 - c0) + v'·(c2 - c0) of the sub-triangle.
@@ -215,6 +224,7 @@ class RayCaster:
         self.subdivision = {
             "k": k,
             "cut_faces": int(cut_idx.size),
+            "kept_whole": int(whole.sum()),
             "dropped": int((state == 0).sum()),
             "opaque": int((state == 1).sum()),
             "alpha_tested": int((state == 2).sum()),
