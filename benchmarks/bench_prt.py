@@ -46,7 +46,12 @@ def _sky(name: str, order: int):
     return sky.sh, sun
 
 
-def bench_main(interpolation: str = "stochastic", keep: Path | None = None) -> dict:
+def bench_main(
+    interpolation: str = "stochastic",
+    keep: Path | None = None,
+    samples: int = 1024,
+    alpha_subdivide: int = 0,
+) -> dict:
     from lumifolia.transfer import run_transfer, save_transfer
 
     model = _load()
@@ -55,12 +60,13 @@ def bench_main(interpolation: str = "stochastic", keep: Path | None = None) -> d
     run = run_transfer(
         model,
         order=5,
-        samples=1024,
+        samples=samples,
         bounces=2,
         use_cache=False,
         progress=True,
         measure_raw=True,
         interpolation=interpolation,
+        alpha_subdivide=alpha_subdivide,
     )
     cpu = time.process_time() - cpu0
     if keep is not None:
@@ -72,9 +78,10 @@ def bench_main(interpolation: str = "stochastic", keep: Path | None = None) -> d
         "vertices": model.n_vertices,
         "triangles": model.n_triangles,
         "order": 5,
-        "samples": 1024,
+        "samples": samples,
         "bounces": 2,
         "interpolation": interpolation,
+        "alpha_subdivide": alpha_subdivide,
         "seconds": run.seconds,
         "cpu_seconds": cpu,
         "rays": run.rays,
@@ -214,10 +221,16 @@ def main() -> None:
     ap.add_argument("--interpolation", default="stochastic")
     ap.add_argument("--keep", default=str(Path(os.environ.get("TMPDIR", "/tmp")) / "bench_prt.npz"))
     ap.add_argument("--out", default=None)
+    ap.add_argument("--samples", type=int, default=1024, help="main run: directions per vertex")
+    ap.add_argument(
+        "--alpha-subdivide", type=int, default=0, help="main run: split cut-out faces k×k (0 off)"
+    )
     args = ap.parse_args()
     res = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "cpus": os.cpu_count()}
     if args.part in ("main", "all"):
-        res["main"] = bench_main(args.interpolation, Path(args.keep))
+        res["main"] = bench_main(
+            args.interpolation, Path(args.keep), args.samples, args.alpha_subdivide
+        )
         print(json.dumps(res["main"], indent=1), file=sys.stderr)
     if args.part in ("orders", "all"):
         res["orders"] = bench_orders()

@@ -45,6 +45,7 @@ def bench_100k(quick: bool) -> dict:
     from lumifolia.envlight.prepare import (
         DEFAULT_CRITERION,
         DEFAULT_FEATURE_WEIGHT,
+        DEFAULT_HIGH_BAND_FACTOR,
         DEFAULT_THRESHOLD,
         evaluate,
         instance_positions,
@@ -69,7 +70,12 @@ def bench_100k(quick: bool) -> dict:
     pos = instance_positions(scene)
     t0, c0 = time.perf_counter(), time.process_time()
     cl = cluster_environments(
-        pos, env, DEFAULT_THRESHOLD, DEFAULT_CRITERION, feature_weight=DEFAULT_FEATURE_WEIGHT
+        pos,
+        env,
+        DEFAULT_THRESHOLD,
+        DEFAULT_CRITERION,
+        feature_weight=DEFAULT_FEATURE_WEIGHT,
+        high_band_factor=DEFAULT_HIGH_BAND_FACTOR,
     )
     rec = interpolate_environments(cl, pos, labels=cl.labels)
     out["seconds_clustering"] = time.perf_counter() - t0
@@ -78,21 +84,29 @@ def bench_100k(quick: bool) -> dict:
         "threshold": DEFAULT_THRESHOLD,
         "criterion": DEFAULT_CRITERION,
         "feature_weight": DEFAULT_FEATURE_WEIGHT,
+        "high_band_factor": DEFAULT_HIGH_BAND_FACTOR,
         "clusters": cl.n_clusters,
+        "high_band_clusters": cl.high.n_clusters if cl.high is not None else None,
         "storage_ratio": cl.storage_bytes() / (env.size * 4),
         **evaluate(env, rec),
     }
     out["peak_rss_mb"] = _rss_mb()
     sweep = []
-    for fw in (DEFAULT_FEATURE_WEIGHT, 0.0):
+    configs = [(DEFAULT_FEATURE_WEIGHT, DEFAULT_HIGH_BAND_FACTOR), (DEFAULT_FEATURE_WEIGHT, None)]
+    configs += [(0.0, None)]
+    for fw, hb in configs:
         for th in (0.1, 0.05) if quick else (0.2, 0.1, 0.07, 0.05, 0.04, 0.03):
-            c = cluster_environments(pos, env, th, DEFAULT_CRITERION, feature_weight=fw)
+            c = cluster_environments(
+                pos, env, th, DEFAULT_CRITERION, feature_weight=fw, high_band_factor=hb
+            )
             r = interpolate_environments(c, pos, labels=c.labels)
             sweep.append(
                 {
                     "feature_weight": fw,
+                    "high_band_factor": hb,
                     "threshold": th,
                     "clusters": c.n_clusters,
+                    "high_band_clusters": c.high.n_clusters if c.high is not None else None,
                     "storage_ratio": c.storage_bytes() / (env.size * 4),
                     **evaluate(env, r),
                 }

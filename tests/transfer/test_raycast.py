@@ -69,3 +69,26 @@ def test_bad_input():
     rc = RayCaster(TRI, [[0, 1, 2]])
     with pytest.raises(LumifoliaError, match="origins"):
         rc.intersect(np.zeros((2, 3)), np.zeros((3, 3)))
+
+
+def test_subdivided_cutouts_drop_transparent_area_with_the_same_hits():
+    # Same stack as above: with 4×4 sub-triangles the cut-out left halves leave the scene, so the
+    # left ray reaches the opaque quad with no re-cast, and hits map back to the input faces.
+    pos = np.concatenate([QUAD + [0, 0, k] for k in range(3)])
+    faces = np.concatenate([QUAD_F + 4 * k for k in range(3)])
+    uvs = np.tile(QUAD_UV, (3, 1))
+    mask = np.ones((16, 16), bool)
+    mask[:, :8] = False
+    kw = dict(uvs=uvs, face_mask=[0, 0, 0, 0, -1, -1], masks=[mask], batch=1024)
+    plain = RayCaster(pos, faces, **kw)
+    sub = RayCaster(pos, faces, alpha_subdivide=4, **kw)
+    assert sub.subdivision["dropped"] > 0
+    rng = np.random.default_rng(1)
+    o = np.concatenate([rng.uniform(0.05, 0.95, (500, 2)), np.full((500, 1), -1.0)], 1)
+    d = np.tile([0, 0, 1.0], (500, 1))
+    a, b = plain.intersect(o, d), sub.intersect(o, d)
+    assert (a.prim == b.prim).all()
+    np.testing.assert_allclose(b.t, a.t, atol=1e-4)
+    np.testing.assert_allclose(np.c_[b.u, b.v], np.c_[a.u, a.v], atol=1e-5)
+    assert 0 <= sub.alpha_recasts < plain.alpha_recasts
+    assert (sub.intersect_raw(o, d) >= 0).all()  # the reference runs on the input triangles

@@ -1,6 +1,6 @@
 """Local environments: what each plant receives from outside itself, clustered and interpolated.
 
-    prepare_scene_lighting(scene, order=5, threshold=0.05) -> LightingResult  (fills scene.env_sh)
+    prepare_scene_lighting(scene, order=5, threshold=0.04) -> LightingResult  (fills scene.env_sh)
     local_environments(scene, order=5) -> {species: (N, n², 3)}  (exact, world frame, cached)
     terrain_transfer(scene, order=5) -> (V, n²)                  (ground sky transfer, cached)
     cluster_environments / interpolate_environments              (Pauly et al. 2002)

@@ -32,6 +32,7 @@ from lumifolia.lod.levels import mesh_levels
 from lumifolia.lod.select import LodSettings, draw_lists, projected_size_px, select_lod
 from lumifolia.lod.transforms import gl_bytes, look_at, orthographic, perspective
 from lumifolia.plants.model import PlantModel
+from lumifolia.render.mipmaps import mipmapped_texture
 from lumifolia.scene.types import Camera, Scene
 
 IRR_WIDTH = 4096
@@ -145,7 +146,11 @@ class _PartGPU:
         self.ibo = ctx.buffer(np.ascontiguousarray(part.faces, np.int32).tobytes())
         m = part.material
         self.material = m
-        self.color = _tex(ctx, m.color_texture, 4)
+        self.color = (  # coverage-preserving alpha mips (else distant cut-out leaves vanish)
+            None
+            if m.color_texture is None
+            else mipmapped_texture(ctx, m.color_texture, 4, material_cutoff(m))
+        )
         self.normal = _tex(ctx, m.normal_texture, 3)
         self.cutoff = material_cutoff(m)
         self.two_sided = bool(m.double_sided or m.kind == "leaf")

@@ -18,6 +18,7 @@ import numpy as np
 from lumifolia import sh
 from lumifolia.materials import Material
 from lumifolia.plants.model import MeshPart, PlantModel
+from lumifolia.render.mipmaps import mipmapped_texture
 from lumifolia.scene.types import Terrain
 from lumifolia.transfer.types import Transfer
 
@@ -86,15 +87,17 @@ def unshadowed_transfer(normals: np.ndarray, order: int) -> np.ndarray:
     return np.stack([front, back], axis=1).astype(np.float32)
 
 
-def image_texture(ctx: moderngl.Context, img: np.ndarray, components: int) -> moderngl.Texture:
-    """Half-float texture with mipmaps from a linear float image (row 0 = v 0)."""
-    a = np.ascontiguousarray(np.asarray(img, np.float32)[..., :components])
-    if not np.isfinite(a).all():
-        a = np.nan_to_num(a, nan=0.0, posinf=0.0, neginf=0.0)
-    h, w = a.shape[:2]
-    tex = ctx.texture((w, h), components, a.astype(np.float16).tobytes(), dtype="f2")
-    tex.build_mipmaps()
-    tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+def image_texture(
+    ctx: moderngl.Context, img: np.ndarray, components: int, alpha_cutoff: float | None = None
+) -> moderngl.Texture:
+    """Half-float texture with mipmaps from a linear float image (row 0 = v 0).
+
+    ``alpha_cutoff``: the texture is alpha-tested, so its mip levels keep level 0's coverage
+    (lumifolia.render.mipmaps; a plain box chain makes small cut-out leaves vanish).
+    """
+    tex = mipmapped_texture(
+        ctx, np.asarray(img, np.float32)[..., :components], components, alpha_cutoff
+    )
     # anisotropic filtering on GPUs; llvmpipe does it in software at ~1000× the cost of trilinear
     software = "llvmpipe" in ctx.info.get("GL_RENDERER", "") or "softpipe" in ctx.info.get(
         "GL_RENDERER", ""
@@ -123,8 +126,11 @@ class PartGPU:
         self.vbo = ctx.buffer(data.tobytes())
         self.ibo = ctx.buffer(np.ascontiguousarray(part.faces, np.int32).tobytes())
         m = part.material
+        cut = float(m.alpha_cutoff) if m.alpha_mode in ("MASK", "BLEND") else None
         self.color_tex = (
-            image_texture(ctx, _rgba(m.color_texture), 4) if m.color_texture is not None else None
+            image_texture(ctx, _rgba(m.color_texture), 4, cut)
+            if m.color_texture is not None
+            else None
         )
         self.normal_tex = (
             image_texture(ctx, m.normal_texture, 3) if m.normal_texture is not None else None

@@ -71,7 +71,12 @@ def _plot(args: argparse.Namespace) -> dict:
     from lumifolia.cache import atomic_path
     from lumifolia.envlight.cluster import cluster_environments
     from lumifolia.envlight.interpolate import interpolate_environments
-    from lumifolia.envlight.prepare import compute_local_environments, evaluate, instance_positions
+    from lumifolia.envlight.prepare import (
+        DEFAULT_HIGH_BAND_FACTOR,
+        compute_local_environments,
+        evaluate,
+        instance_positions,
+    )
 
     s = _load(args.scene)
     env, secs, _, _ = compute_local_environments(
@@ -82,7 +87,15 @@ def _plot(args: argparse.Namespace) -> dict:
     rows = []
     for th in thresholds:
         t0 = time.perf_counter()
-        cl = cluster_environments(pos, env, th, args.criterion, feature_weight=args.feature_weight)
+        # The same mixed-order store as `scene stats`, so the plot shows what stats report.
+        cl = cluster_environments(
+            pos,
+            env,
+            th,
+            args.criterion,
+            feature_weight=args.feature_weight,
+            high_band_factor=DEFAULT_HIGH_BAND_FACTOR,
+        )
         rec = interpolate_environments(cl, pos, labels=cl.labels)
         rows.append(
             {

@@ -38,9 +38,11 @@ from lumifolia.transfer.types import Transfer
 # Ray origins move off the surface by this fraction of the bounding-box diagonal.
 OFFSET_FRACTION = 1e-4
 INTERPOLATIONS = ("stochastic", "barycentric")
-# Cut-out faces are split into this many² sub-triangles for the ray caster, and those over
-# only transparent texels are dropped (raycast.RayCaster._subdivide): far fewer re-casts.
-ALPHA_SUBDIVIDE = 8
+# Cut-out faces can be split into k² sub-triangles for the ray caster, dropping those over only
+# transparent texels (raycast.RayCaster._subdivide). Off (0) by default: on the broadleaf k = 4
+# halves the re-casts but the larger scene slows every Embree ray by ~40%, no net gain
+# (docs/prt.md, Performance).
+ALPHA_SUBDIVIDE = 0
 
 
 @dataclass
@@ -211,9 +213,7 @@ def run_transfer(
     timings: dict = {}
     t0 = time.perf_counter()
     mesh = flatten(model)
-    caster = caster_for_mesh(
-        mesh, threads=threads, robust=robust, alpha_subdivide=alpha_subdivide
-    )
+    caster = caster_for_mesh(mesh, threads=threads, robust=robust, alpha_subdivide=alpha_subdivide)
     base = fibonacci_sphere(int(samples))
     ctx = _Context(
         mesh=mesh,

@@ -10,6 +10,10 @@ that hit, until every ray is opaque-hit or escaped.
     hits = caster.intersect(origins, dirs)          # Hits(prim, u, v, t), prim -1 = miss
     blocked = caster.occluded(origins, dirs, tmax)  # bool per ray
 
+``alpha_subdivide=k`` (off by default) splits cut-out faces into k² sub-triangles and drops
+the ones over transparent texels only: fewer re-casts, but a larger scene; measured no net
+gain on the broadleaf (docs/prt.md, Performance). Hits always refer to the input faces.
+
 Barycentrics follow Embree: hit = (1-u-v)·v0 + u·v1 + v·v2 of face ``prim``.
 Texture lookups are nearest-texel with wrap-around; textures are stored top row
 first (row = v·H, glTF UV convention, as lumifolia.plants stores them).
