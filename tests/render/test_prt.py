@@ -120,3 +120,29 @@ def test_shadowed_and_interreflected_terms_use_residual_and_total_environments(r
     # direct sun grazes the plane (n·l = 0): all light is indirect = Y00 · E_sun / π
     expected = sh.eval_basis(np.array([[0.0, 1.0, 0.0]]), 1)[0, 0] * 2.0 / np.pi
     np.testing.assert_allclose(hdr[18:30, 26:38].reshape(-1, 3).mean(axis=0), expected, rtol=5e-3)
+
+
+def test_sh_ringing_never_gives_negative_radiance(renderer):
+    """A plane facing away from a sharp, bright lobe: the order-5 SH product rings below zero
+    there (checked first, so the test can fail), but the rendered radiance must stay ≥ 0."""
+    order = 5
+    lobe = np.array([0.0, 0.0, -1.0])
+    sky = sky_from_function(
+        lambda d: 0.05 + 2000.0 * np.exp(80.0 * (d @ lobe - 1.0))[..., None] * np.ones(3),
+        order=order,
+    )
+    normal = np.array([0.0, 0.0, 1.0])  # faces away from the lobe
+    truncated = sh.irradiance(np.asarray(sky.sh, np.float64), normal[None])[0]
+    assert truncated.max() < 0.0, "precondition: SH ringing makes the truncated irradiance < 0"
+    model = _plane([0.5, 0.5, 0.5])
+    scene = single_model_scene(model, sky, look_camera((0, 0, 4), (0, 0, 0)))
+    hdr = renderer.render(
+        scene,
+        scene.cameras["main"],
+        64,
+        48,
+        INDIRECT_ONLY,
+        {model.name: unoccluded_transfer(model, order)},
+    )
+    centre = hdr[18:30, 26:38].reshape(-1, 3)
+    assert centre.min() >= 0.0

@@ -26,7 +26,14 @@ import numpy as np
 
 from lumifolia.lod import shaders
 from lumifolia.lod.cull import cull_spheres
-from lumifolia.lod.impostor import ImpostorAtlas, bake_impostor, bounding_sphere, material_cutoff
+from lumifolia.lod.impostor import (
+    IMPOSTOR_ALPHA_CUTOFF,
+    ImpostorAtlas,
+    atlas_textures,
+    bake_impostor,
+    bounding_sphere,
+    material_cutoff,
+)
 from lumifolia.lod.irradiance import quad_irradiance
 from lumifolia.lod.levels import mesh_levels
 from lumifolia.lod.select import LodSettings, draw_lists, projected_size_px, select_lod
@@ -163,7 +170,9 @@ class _PartGPU:
 
 
 class _SpeciesGPU:
-    def __init__(self, ctx, name: str, model: PlantModel, atlas: ImpostorAtlas):
+    def __init__(
+        self, ctx, name: str, model: PlantModel, atlas: ImpostorAtlas, preserve_coverage=True
+    ):
         self.name = name
         self.levels = []
         cache: dict[int, list[_PartGPU]] = {}
@@ -176,13 +185,9 @@ class _SpeciesGPU:
             self.levels.append(cache[id(m)])
         self.atlas = atlas
         self.center, self.radius = bounding_sphere(model)
-        self.tex = []
-        for img in (atlas.albedo, atlas.normal, atlas.transmit):
-            t = ctx.texture((img.shape[1], img.shape[0]), 4, np.ascontiguousarray(img).tobytes())
-            t.build_mipmaps(0, 4)  # few levels: deeper ones would bleed across frames
-            t.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-            t.repeat_x = t.repeat_y = False
-            self.tex.append(t)
+        # coverage-preserving alpha mips per view tile (else far crowns thin out); the chain
+        # stops while each tile keeps >= MIN_TILE_TEXELS texels, so views don't bleed
+        self.tex = atlas_textures(ctx, atlas, preserve_coverage)
         f, r, u = atlas.frames
         self.frames = [np.ascontiguousarray(a, np.float32).tobytes() for a in (f, r, u)]
         self.prt = None  # (renderer ModelGPU with the transfer texture, SH order) for level 0
@@ -214,6 +219,7 @@ class LodRenderer:
         progress: bool = False,
         prt: bool = True,
         prt_settings=None,
+        coverage_mips: bool = True,
     ):
         self.ctx, self.scene = ctx, scene
         self.shadow_distance = float(shadow_distance)
@@ -239,7 +245,9 @@ class LodRenderer:
         for s in it:
             if id(s.model) not in atlases:
                 atlases[id(s.model)] = bake_impostor(ctx, s.model, impostor_grid, impostor_px)
-            self.species.append(_SpeciesGPU(ctx, s.name, s.model, atlases[id(s.model)]))
+            self.species.append(
+                _SpeciesGPU(ctx, s.name, s.model, atlases[id(s.model)], coverage_mips)
+            )
 
         self.prog_mesh_prt: dict[int, moderngl.Program] = {}
         if prt:
@@ -363,6 +371,11 @@ class LodRenderer:
     def target(self, width: int, height: int) -> moderngl.Framebuffer:
         if self._target is None or self._target[0] != (width, height):
             if self._target is not None:
+                from lumifolia.lod.impostor import _parking_fbo
+
+                # moderngl re-binds ctx.fbo when creating the next framebuffer: a released
+                # one still bound there is GL_INVALID_OPERATION (resizing 192² → 24²)
+                _parking_fbo(self.ctx).use()
                 for o in self._target[1:]:
                     o.release()
             color = self.ctx.texture((width, height), 4, dtype="f4")
@@ -718,7 +731,7 @@ class LodRenderer:
         _u(prog, "u_frame_dir", g.frames[0])
         _u(prog, "u_frame_right", g.frames[1])
         _u(prog, "u_frame_up", g.frames[2])
-        _u(prog, "u_alpha_cutoff", 0.35)
+        _u(prog, "u_alpha_cutoff", IMPOSTOR_ALPHA_CUTOFF)
         for unit, name, t in zip(
             (U_ALBEDO, U_IMP_NORMAL, U_TRANSMIT), ("u_albedo", "u_normal", "u_transmit"), g.tex
         ):

@@ -25,4 +25,8 @@ void prt_irradiance(int vertex, int instance, out vec3 e0, out vec3 e1) {
         e0 += t0.a * l_res + t0.rgb * l_tot;
         e1 += t1.a * l_res + t1.rgb * l_tot;
     }
+    // A truncated SH product rings below zero opposite a bright, sharp source (a sun in the
+    // interreflected term); irradiance cannot be negative.
+    e0 = max(e0, vec3(0.0));
+    e1 = max(e1, vec3(0.0));
 }
