@@ -90,8 +90,14 @@ def test_far_impostor_covers_the_same_fraction_as_near(gl_ctx, beech):
     c, rad = bounding_sphere(beech)
     ratios = {}
     for mode in (True, False):
-        r = LodRenderer(gl_ctx, scene_with(np.zeros((1, 3)), model=beech, terrain=False),
-                        impostor_px=128, shadow_map_size=256, prt=False, coverage_mips=mode)
+        r = LodRenderer(
+            gl_ctx,
+            scene_with(np.zeros((1, 3)), model=beech, terrain=False),
+            impostor_px=128,
+            shadow_map_size=256,
+            prt=False,
+            coverage_mips=mode,
+        )
         try:
             big = _screen_coverage(r, c, 3.6 * rad, 256)
             small = _screen_coverage(r, c, 3.6 * rad, 24)
@@ -106,8 +112,13 @@ def test_far_impostor_covers_the_same_fraction_as_near(gl_ctx, beech):
 
 def test_standin_impostor_seen_small_keeps_its_coverage(gl_ctx):
     # Stand-in tree (300 cut-out quads): 192² vs 24² (measured 0.889; plain 1.106).
-    r = LodRenderer(gl_ctx, scene_with(np.zeros((1, 3)), terrain=False), impostor_px=96,
-                    shadow_map_size=256, prt=False)
+    r = LodRenderer(
+        gl_ctx,
+        scene_with(np.zeros((1, 3)), terrain=False),
+        impostor_px=96,
+        shadow_map_size=256,
+        prt=False,
+    )
     try:
         c = np.array([0.0, 3.4, 0.0])
         big, small = _screen_coverage(r, c, 14.0, 192), _screen_coverage(r, c, 14.0, 24)

@@ -160,9 +160,7 @@ def atlas_mip_levels(
             if preserve_coverage:
                 a = alb[sl][..., 3:]
                 straight = np.where(a > 1e-6, alb[sl][..., :3] / np.maximum(a, 1e-6), 0.0)
-                keep = mip_chain(
-                    np.concatenate([straight, a], axis=-1), cutoff, min_size=min_tile
-                )
+                keep = mip_chain(np.concatenate([straight, a], axis=-1), cutoff, min_size=min_tile)
                 alphas = [lvl[..., 3] for lvl in keep]
             tiles[i, j] = (plain, alphas)
     n_levels = min([n_levels] + [len(a) for _, a in tiles.values()])
