@@ -13,11 +13,13 @@ Per-vertex values are *hat-weighted averages*, not point samples: the renderer i
 T_v linearly across each triangle, so a vertex's value stands for the whole region its hat
 function φ_v covers. T_v = ∫ φ_v T dA / ∫ φ_v dA, by a piecewise-linear quadrature on an
 m × m barycentric lattice per triangle (m = ⌈longest edge / h⌉, h ≈ half the smallest
-crown radius, total extra points capped). Where triangles are small next to the crowns
-(m = 1) this is the point sample at the vertex, as before; on a coarse mesh it keeps a
-crown's small shadow from being smeared over the whole triangle fan (backlit-shrub: a 3×3
-vertex ground of 30 m with the shrub on the centre vertex lost 10–13 % of the open sky
-over most of the visible ground). It conserves ∫ E dA over the terrain.
+crown radius, extra points capped near the vertex count). Where triangles are small next
+to the crowns (m = 1) this is the point sample at the vertex, as before; on a coarse mesh
+it keeps a crown's small shadow from being smeared over the whole triangle fan
+(backlit-shrub: a 3×3 vertex ground of 30 m with the shrub on the centre vertex lost
+10–13 % of the open sky over most of the visible ground). It conserves ∫ E dA over the
+terrain. Flat (+y) normals get an exact clamped-cosine control variate (see
+:func:`_point_transfer`).
 """
 
 from __future__ import annotations
@@ -41,7 +43,12 @@ def fibonacci_hemisphere(k: int) -> np.ndarray:
     return np.stack([r * np.cos(ang), y, r * np.sin(ang)], axis=-1)
 
 
-MAX_EXTRA_POINTS = 200_000  # lattice points beyond the vertices (× n_dirs rays): ≲ 4 s here
+# Lattice points beyond the vertices: at most max(EXTRA_PER_VERTEX × V, MIN_EXTRA_POINTS), so
+# the quadrature costs at most about twice the vertex samples (the default meadow's 2 m grid
+# with 0.25 m grass would want 7M: it stays at vertex samples, m = 1; a 3×3 test ground of
+# 30 m gets the full lattice, ~7k points, 0.5 s).
+EXTRA_PER_VERTEX = 1.0
+MIN_EXTRA_POINTS = 20_000
 
 
 def sample_spacing(occ: OcclusionScene, min_h: float = 0.25) -> float:
@@ -72,7 +79,7 @@ def terrain_transfer_with(
     chunk: int = 8192,
     threads: int | None = None,
     spacing: float | None = None,
-    max_extra_points: int = MAX_EXTRA_POINTS,
+    max_extra_points: int | None = None,
 ) -> np.ndarray:
     """(V, n²) float32 hat-weighted transfer vectors of the terrain vertices (see module
     docstring). ``spacing``: lattice spacing h (default :func:`sample_spacing`)."""
@@ -91,6 +98,8 @@ def terrain_transfer_with(
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     m = np.ones(len(faces), np.int64) if not np.isfinite(h) else np.ceil(edge / h).astype(np.int64)
     m = np.maximum(m, 1)
+    if max_extra_points is None:
+        max_extra_points = max(int(EXTRA_PER_VERTEX * len(pts)), MIN_EXTRA_POINTS)
     extra = lambda mm: ((mm + 1) * (mm + 2) // 2 - 3).sum()  # noqa: E731
     if extra(m) > max_extra_points:  # coarsen uniformly to stay in budget
         f = np.sqrt(max_extra_points / max(extra(m), 1))
