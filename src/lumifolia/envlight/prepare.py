@@ -25,6 +25,9 @@ from lumifolia.envlight.proxies import CrownProxy, build_proxy
 from lumifolia.scene.types import Scene
 
 VERSION = "envlight-1"
+# Bump when terrain_transfer's algorithm changes, so cached transfers are recomputed
+# (2: averaged over each vertex's triangles instead of point-sampled at the vertex).
+TERRAIN_VERSION = 2
 DEFAULT_THRESHOLD = 0.04
 # mixed-order store: clusters keep bands l ≤ 2 (what irradiance needs); bands 3–4 come from a
 # coarser clustering at DEFAULT_HIGH_BAND_FACTOR × threshold (see cluster_environments)
@@ -226,7 +229,13 @@ def terrain_transfer(
         return np.zeros((0, order * order), np.float32)
     proxies = scene_proxies(scene)
     key = scene_hash(
-        scene, proxies, {"order": order, "n_dirs": n_dirs, "mode": "proxy", "what": "terrain"}
+        scene, proxies, {
+            "order": order,
+            "n_dirs": n_dirs,
+            "mode": "proxy",
+            "what": "terrain",
+            "terrain_version": TERRAIN_VERSION,
+        }
     )
     path = Path(cache_dir or default_cache_dir() / "envlight") / f"terrain-{key[:32]}.npz"
     if use_cache and path.is_file():

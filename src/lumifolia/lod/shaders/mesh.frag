@@ -1,16 +1,16 @@
 #version 330 core
 #include "common.glsl"
 
-in vec3 v_pos;
-in vec3 v_normal;
-in vec3 v_tangent;
-in float v_tsign;
-in vec2 v_uv;
-in vec3 v_color;
+centroid in vec3 v_pos;
+centroid in vec3 v_normal;
+centroid in vec3 v_tangent;
+centroid in float v_tsign;
+centroid in vec2 v_uv;
+centroid in vec3 v_color;
 flat in vec4 v_extra;
 #ifdef PRT
-in vec3 v_e0;
-in vec3 v_e1;
+centroid in vec3 v_e0;
+centroid in vec3 v_e1;
 #endif
 
 uniform vec3 u_base_color;

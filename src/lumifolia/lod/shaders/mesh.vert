@@ -19,16 +19,16 @@ uniform mat4 u_clip_from_world;
 // Level 0: the renderer's per-vertex PRT (transfer texture of its ModelGPU, per-instance
 // object-frame environments of this draw's instances, in draw order).
 #include "render:prt.glsl"
-out vec3 v_e0;
-out vec3 v_e1;
+centroid out vec3 v_e0;
+centroid out vec3 v_e1;
 #endif
 
-out vec3 v_pos;
-out vec3 v_normal;
-out vec3 v_tangent;
-out float v_tsign;
-out vec2 v_uv;
-out vec3 v_color;
+centroid out vec3 v_pos;
+centroid out vec3 v_normal;
+centroid out vec3 v_tangent;
+centroid out float v_tsign;
+centroid out vec2 v_uv;
+centroid out vec3 v_color;
 flat out vec4 v_extra;
 
 void main() {

@@ -3,14 +3,14 @@
 #include "schlick.glsl"
 #include "shadow_sample.glsl"
 
-in vec3 v_world;
-in vec3 v_normal;
-in vec4 v_tangent;
-in vec2 v_uv;
-in vec3 v_e0;
-in vec3 v_e1;
-in vec3 v_color;
-in float v_view_depth;
+centroid in vec3 v_world;
+centroid in vec3 v_normal;
+centroid in vec4 v_tangent;
+centroid in vec2 v_uv;
+centroid in vec3 v_e0;
+centroid in vec3 v_e1;
+centroid in vec3 v_color;
+centroid in float v_view_depth;
 
 uniform vec3 u_eye;
 uniform vec3 u_sun_dir;          // unit, towards the sun

@@ -18,14 +18,14 @@ uniform mat4 u_view_proj;
 uniform mat4 u_view;
 uniform bool u_use_indirect;
 
-out vec3 v_world;
-out vec3 v_normal;
-out vec4 v_tangent;
-out vec2 v_uv;
-out vec3 v_e0;
-out vec3 v_e1;
-out vec3 v_color;
-out float v_view_depth;
+centroid out vec3 v_world;
+centroid out vec3 v_normal;
+centroid out vec4 v_tangent;
+centroid out vec2 v_uv;
+centroid out vec3 v_e0;
+centroid out vec3 v_e1;
+centroid out vec3 v_color;
+centroid out float v_view_depth;
 
 void main() {
     mat4 m = mat4(i_m0, i_m1, i_m2, i_m3);
