@@ -7,7 +7,9 @@ import numpy as np
 from lumifolia.scene.types import Camera, Scene
 
 
-def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
+def look_at(
+    eye: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 1.0, 0.0)
+) -> np.ndarray:
     """view_from_world (4×4): camera at ``eye`` looking at ``target``, -z forward."""
     eye = np.asarray(eye, np.float64)
     f = np.asarray(target, np.float64) - eye
@@ -39,6 +41,7 @@ def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.
 def orthographic(
     left: float, right: float, bottom: float, top: float, near: float, far: float
 ) -> np.ndarray:
+    """clip_from_view of an orthographic box (OpenGL convention)."""
     m = np.eye(4)
     m[0, 0] = 2.0 / (right - left)
     m[1, 1] = 2.0 / (top - bottom)
