@@ -88,3 +88,21 @@ def model_loader(spec: dict) -> PlantModel:
         raise LumifoliaError(f"unknown species {spec['procedural']!r}")
     h = float(spec.get("params", {}).get("height", 3.0))
     return leaf_ball(radius=h / 3, center_y=h * 0.6, n_leaves=200, seed=spec.get("seed", 0))
+
+
+def ring_stand(seed: int, half: float, outer: float, inner: float):
+    """A clearing surrounded by a ring-shaped stand of leaf balls (environments vary with
+    position): Poisson-disk plants in [-half, half]², kept for inner < r < outer (plus 15 %
+    inside the clearing). Returns (positions (N, 3) float64, local environments)."""
+    from lumifolia.envlight.local import local_environments_flat
+    from lumifolia.envlight.proxies import build_proxy
+    from lumifolia.scene.placement import poisson_disk
+
+    rng = np.random.default_rng(seed)
+    xz = poisson_disk((-half, half, -half, half), 2.6, rng)
+    r = np.hypot(xz[:, 0], xz[:, 1])
+    xz = xz[(r < outer) & ((r > inner) | (rng.random(len(xz)) < 0.15))]
+    m = leaf_ball(radius=1.0, center_y=1.4)
+    s = flat_scene(xz, m, ground_albedo=0.2)
+    env = local_environments_flat(s, {"ball": build_proxy(m)}, n_dirs=96, progress=False)
+    return s.species[0].positions.astype(np.float64), env

@@ -5,26 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envlight.standins import flat_scene, leaf_ball
+from envlight.standins import ring_stand
 from lumifolia.envlight.cluster import cluster_environments
 from lumifolia.envlight.interpolate import interpolate_environments, interpolation_weights
-from lumifolia.envlight.local import local_environments_flat
 from lumifolia.envlight.metrics import irradiance_features, irradiance_rel_error, sh_rel_error
-from lumifolia.envlight.proxies import build_proxy
-from lumifolia.scene.placement import poisson_disk
 
 
 @pytest.fixture(scope="module")
 def stand():
     """A clearing surrounded by a ring-shaped stand: environments vary with position."""
-    rng = np.random.default_rng(3)
-    xz = poisson_disk((-40.0, 40.0, -40.0, 40.0), 2.6, rng)
-    r = np.hypot(xz[:, 0], xz[:, 1])
-    xz = xz[(r < 38) & ((r > 15) | (rng.random(len(xz)) < 0.15))]
-    m = leaf_ball(radius=1.0, center_y=1.4)
-    s = flat_scene(xz, m, ground_albedo=0.2)
-    env = local_environments_flat(s, {"ball": build_proxy(m)}, n_dirs=96, progress=False)
-    return s.species[0].positions.astype(np.float64), env
+    return ring_stand(3, 40.0, 38, 15)
 
 
 @pytest.mark.parametrize("feature_weight", [0.0, 100.0])

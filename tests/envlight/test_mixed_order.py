@@ -5,25 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envlight.standins import flat_scene, leaf_ball
+from envlight.standins import ring_stand
 from lumifolia.envlight.cluster import cluster_environments
 from lumifolia.envlight.interpolate import interpolate_environments
-from lumifolia.envlight.local import local_environments_flat
 from lumifolia.envlight.metrics import irradiance_features, irradiance_rel_error
-from lumifolia.envlight.proxies import build_proxy
-from lumifolia.scene.placement import poisson_disk
 
 
 @pytest.fixture(scope="module")
 def stand():
-    rng = np.random.default_rng(5)
-    xz = poisson_disk((-30.0, 30.0, -30.0, 30.0), 2.6, rng)
-    r = np.hypot(xz[:, 0], xz[:, 1])
-    xz = xz[(r < 28) & ((r > 12) | (rng.random(len(xz)) < 0.15))]
-    m = leaf_ball(radius=1.0, center_y=1.4)
-    s = flat_scene(xz, m, ground_albedo=0.2)
-    env = local_environments_flat(s, {"ball": build_proxy(m)}, n_dirs=96, progress=False)
-    return s.species[0].positions.astype(np.float64), env
+    """A clearing surrounded by a ring-shaped stand: environments vary with position."""
+    return ring_stand(5, 30.0, 28, 12)
 
 
 def test_mixed_store_is_nested_and_counts_what_it_keeps(stand):
