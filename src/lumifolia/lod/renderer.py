@@ -806,12 +806,3 @@ class LodRenderer:
             for o in self._target[1:]:
                 o.release()
 
-
-def auto_exposure(hdr: np.ndarray, key: float = 0.18) -> float:
-    """Reinhard's key / log-average luminance (ignoring the sun disk's few pixels)."""
-    lum = hdr[..., 0] * 0.2126 + hdr[..., 1] * 0.7152 + hdr[..., 2] * 0.0722
-    lum = lum[np.isfinite(lum)]
-    if lum.size == 0:
-        return 1.0
-    lum = np.clip(lum, 1e-6, np.percentile(lum, 99.5))
-    return float(key / np.exp(np.mean(np.log(lum))))

@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from lumifolia.errors import LumifoliaError
-from lumifolia.lod.renderer import FrameFlags, FrameStats, LodRenderer, auto_exposure
+from lumifolia.lod.renderer import FrameFlags, FrameStats, LodRenderer
 from lumifolia.lod.select import LodSettings
+from lumifolia.render.tonemap import exposure_scale
 from lumifolia.scene.types import Camera, Scene
 from lumifolia.viewer.camera import StrollerCamera
 from lumifolia.viewer.overlay import Overlay
@@ -137,7 +138,7 @@ class ViewerApp:
         )
         if self.exposure is None or self.frames % 30 == 0:
             hdr = self.renderer.read_hdr()[::8, ::8]
-            self.exposure = auto_exposure(hdr)
+            self.exposure = exposure_scale(hdr)  # the same automatic exposure as stills
         self._overlay(stats)
         self.renderer.display(
             self.window.fbo,
