@@ -17,7 +17,6 @@ normalTexture is read with its y flipped (glTF: +y up the image; ours: +v down).
 from __future__ import annotations
 
 import base64
-import io
 import json
 import struct
 from pathlib import Path
@@ -72,9 +71,7 @@ def _image_bytes(gltf, index: int, path: Path) -> tuple[bytes | None, str]:
 
 
 def _load_image(gltf, tex_info, path: Path, *, srgb: bool, max_size: int):
-    from PIL import Image
-
-    from lumifolia.plants.textures import srgb_to_linear
+    from lumifolia.plants.textures import decode_texture
 
     tex = gltf.textures[tex_info.index]
     if tex.source is None:
@@ -82,22 +79,7 @@ def _load_image(gltf, tex_info, path: Path, *, srgb: bool, max_size: int):
     data, name = _image_bytes(gltf, tex.source, path)
     if data is None:
         return None, name
-    try:
-        with Image.open(io.BytesIO(data)) as im:
-            im.load()
-            alpha = im.mode in ("RGBA", "LA", "PA") or "transparency" in im.info
-            im = im.convert("RGBA" if alpha else "RGB")
-            if max(im.size) > max_size:
-                s = max_size / max(im.size)
-                im = im.resize((max(1, round(im.size[0] * s)), max(1, round(im.size[1] * s))),
-                               Image.LANCZOS)
-            a = np.asarray(im, np.float32) / 255.0
-    except Exception as exc:  # PIL raises many types for corrupt data
-        raise InputFileError(name, f"cannot read image ({exc})") from None
-    if srgb:
-        a = a.copy()
-        a[..., :3] = srgb_to_linear(a[..., :3])
-    return a, name
+    return decode_texture(data, name, srgb=srgb, max_size=max_size), name
 
 
 def _material(gltf, index: int | None, path: Path, max_size: int) -> Material:

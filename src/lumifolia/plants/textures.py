@@ -24,19 +24,22 @@ def linear_to_srgb(c: np.ndarray) -> np.ndarray:
     return np.where(c <= 0.0031308, c * 12.92, 1.055 * c ** (1 / 2.4) - 0.055).astype(np.float32)
 
 
-def load_texture(path: str | Path, *, srgb: bool = True, max_size: int = 1024) -> np.ndarray:
-    """Read a PNG/JPG as float32 (H, W, 3|4); colour channels sRGB → linear, alpha kept linear.
+def decode_texture(
+    source: str | Path | bytes, name: str | Path, *, srgb: bool = True, max_size: int = 1024
+) -> np.ndarray:
+    """Decode a PNG/JPG (a file path, or the image's bytes, e.g. embedded in a glTF) as float32
+    (H, W, 3|4); colour channels sRGB → linear, alpha kept linear. ``name`` names the image in
+    errors.
 
     Images larger than ``max_size`` on a side are shrunk (Lanczos, on the 8-bit data) to keep
     GPU memory and PRT look-ups modest.
     """
-    from PIL import Image, UnidentifiedImageError
+    import io
 
-    path = Path(path)
-    if not path.is_file():
-        raise InputFileError(path, "texture file not found")
+    from PIL import Image
+
     try:
-        with Image.open(path) as im:
+        with Image.open(io.BytesIO(source) if isinstance(source, bytes) else source) as im:
             im.load()
             has_alpha = im.mode in ("RGBA", "LA", "PA") or "transparency" in im.info
             im = im.convert("RGBA" if has_alpha else "RGB")
@@ -45,12 +48,20 @@ def load_texture(path: str | Path, *, srgb: bool = True, max_size: int = 1024) -
                 im = im.resize((max(1, round(im.size[0] * s)), max(1, round(im.size[1] * s))),
                                Image.LANCZOS)
             a = np.asarray(im, np.float32) / 255.0
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
-        raise InputFileError(path, f"cannot read image ({exc})") from None
+    except Exception as exc:  # PIL raises many types (OSError, SyntaxError, ...) for corrupt data
+        raise InputFileError(name, f"cannot read image ({exc})") from None
     out = a.copy()
     if srgb:
         out[..., :3] = srgb_to_linear(a[..., :3])
     return out
+
+
+def load_texture(path: str | Path, *, srgb: bool = True, max_size: int = 1024) -> np.ndarray:
+    """Read a PNG/JPG file as float32 (H, W, 3|4): see :func:`decode_texture`."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputFileError(path, "texture file not found")
+    return decode_texture(path, path, srgb=srgb, max_size=max_size)
 
 
 def save_texture_png(path: str | Path, tex: np.ndarray) -> None:
