@@ -50,7 +50,7 @@ def bench_main(
     interpolation: str = "stochastic",
     keep: Path | None = None,
     samples: int = 1024,
-    alpha_subdivide: int = 0,
+    alpha_crop: bool = True,
 ) -> dict:
     from lumifolia.transfer import run_transfer, save_transfer
 
@@ -66,7 +66,7 @@ def bench_main(
         progress=True,
         measure_raw=True,
         interpolation=interpolation,
-        alpha_subdivide=alpha_subdivide,
+        alpha_crop=alpha_crop,
     )
     cpu = time.process_time() - cpu0
     if keep is not None:
@@ -81,7 +81,8 @@ def bench_main(
         "samples": samples,
         "bounces": 2,
         "interpolation": interpolation,
-        "alpha_subdivide": alpha_subdivide,
+        "alpha_crop": alpha_crop,
+        "crop": run.crop,
         "seconds": run.seconds,
         "cpu_seconds": cpu,
         "rays": run.rays,
@@ -98,6 +99,11 @@ def bench_main(
         "cpu_ratio_with_recasts": (run.rays + run.alpha_recasts)
         / run.cpu_seconds
         / run.raw_rays_per_cpu_second,
+        # The same rays in plain Embree on the input triangles (transparent texels stop them).
+        "raw_embree_input_rays_per_second": run.raw_input_rays_per_second,
+        "ratio_primary_input": rate / run.raw_input_rays_per_second,
+        "raw_embree_input_rays_per_cpu_second": run.raw_input_rays_per_cpu_second,
+        "cpu_ratio_primary_input": run.rays / run.cpu_seconds / run.raw_input_rays_per_cpu_second,
         "timings": run.timings,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "load_average_start": load0,
@@ -223,13 +229,13 @@ def main() -> None:
     ap.add_argument("--out", default=None)
     ap.add_argument("--samples", type=int, default=1024, help="main run: directions per vertex")
     ap.add_argument(
-        "--alpha-subdivide", type=int, default=0, help="main run: split cut-out faces k×k (0 off)"
+        "--no-crop", action="store_true", help="main run: trace the uncropped cut-out faces"
     )
     args = ap.parse_args()
     res = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "cpus": os.cpu_count()}
     if args.part in ("main", "all"):
         res["main"] = bench_main(
-            args.interpolation, Path(args.keep), args.samples, args.alpha_subdivide
+            args.interpolation, Path(args.keep), args.samples, not args.no_crop
         )
         print(json.dumps(res["main"], indent=1), file=sys.stderr)
     if args.part in ("orders", "all"):

@@ -76,11 +76,11 @@ def test_interrupted_run_resumes_from_finished_chunks(tmp_path, monkeypatch):
     real = compute._trace_chunk
     calls = []
 
-    def interrupted(ctx, a, b):
+    def interrupted(ctx, a, b, **kw):
         calls.append(a)
         if len(calls) == 3:
             raise KeyboardInterrupt
-        return real(ctx, a, b)
+        return real(ctx, a, b, **kw)
 
     monkeypatch.setattr(compute, "_trace_chunk", interrupted)
     with pytest.raises(KeyboardInterrupt):
@@ -92,7 +92,7 @@ def test_interrupted_run_resumes_from_finished_chunks(tmp_path, monkeypatch):
 
     calls.clear()
     monkeypatch.setattr(
-        compute, "_trace_chunk", lambda ctx, a, b: (calls.append(a), real(ctx, a, b))[1]
+        compute, "_trace_chunk", lambda ctx, a, b, **kw: (calls.append(a), real(ctx, a, b, **kw))[1]
     )
     resumed = run_transfer(_scene(), **kw)
     assert resumed.resumed_chunks == kept and len(calls) == n_chunks - kept

@@ -30,6 +30,9 @@ def test_prt_json_report_and_cache(tmp_path, capsys):
         "rays",
         "rays_per_second",
         "raw_embree_rays_per_second",
+        "raw_embree_input_rays_per_second",
+        "ratio_to_raw",
+        "crop",
         "cache",
         "order",
         "cached",
@@ -38,6 +41,8 @@ def test_prt_json_report_and_cache(tmp_path, capsys):
     assert out["cached"] is False and out["order"] == 3
     assert out["rays"] >= out["vertices"] * 64 // 2  # each vertex traces at least a hemisphere
     assert out["rays_per_second"] > 0 and out["raw_embree_rays_per_second"] > 0
+    assert out["raw_embree_input_rays_per_second"] > 0 and out["ratio_to_raw"] > 0
+    assert out["crop"]["cut_faces"] > 0  # grass blades are cut-outs (rounded tips)
     assert (tmp_path / out["cache"].split("/")[-1]).is_file()
     assert main(args) == 0
     again = json.loads(capsys.readouterr().out)

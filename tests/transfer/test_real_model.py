@@ -138,3 +138,16 @@ def test_stochastic_and_barycentric_bounces_agree_on_real_birch(birch):
     # Per vertex the stochastic choice adds noise, but small against the signal.
     rel = np.sqrt(np.mean((dc_a - dc_b) ** 2)) / np.sqrt(np.mean(dc_b**2))
     assert rel < 0.1
+
+
+def test_cropped_cutouts_give_the_same_transfer_on_real_birch(birch):
+    """Cropping the leaf cards to their opaque texels changes the cost, not the answer."""
+    kw = dict(order=3, samples=256, bounces=1, use_cache=False, progress=False)
+    plain = run_transfer(birch, alpha_crop=False, **kw)
+    crop = run_transfer(birch, **kw)
+    assert crop.crop["cropped_faces"] > 0
+    assert crop.alpha_recasts < 0.5 * plain.alpha_recasts
+    for key in ("shadowed", "interreflected"):
+        a, b = getattr(plain.transfer, key), getattr(crop.transfer, key)
+        rel = np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(a**2))
+        assert rel < 2e-3, (key, rel)  # a few rays grazing a crop edge differ, nothing else

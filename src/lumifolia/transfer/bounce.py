@@ -61,13 +61,32 @@ def outgoing(transfer: np.ndarray, albedo: np.ndarray, transmittance: np.ndarray
     return rho * t + tau * t[:, ::-1]
 
 
-def _matmul(w: sp.csr_matrix, x: np.ndarray, threads: int) -> np.ndarray:
+def _row_blocks(w: sp.csr_matrix, threads: int) -> list[sp.csr_matrix]:
+    """W cut into one row block per thread with equal entry counts, as views (no copy)."""
     n = w.shape[0]
     if threads <= 1 or n < 1024:
-        return np.asarray(w @ x)
-    cuts = np.linspace(0, n, threads + 1).astype(int)
-    with ThreadPoolExecutor(threads) as ex:
-        parts = list(ex.map(lambda i: np.asarray(w[cuts[i] : cuts[i + 1]] @ x), range(threads)))
+        return [w]
+    cuts = np.searchsorted(w.indptr, np.linspace(0, w.nnz, threads + 1)).clip(0, n)
+    cuts[0], cuts[-1] = 0, n
+    out = []
+    for r0, r1 in zip(cuts[:-1], cuts[1:]):
+        p0, p1 = w.indptr[r0], w.indptr[r1]
+        out.append(
+            sp.csr_matrix(
+                (w.data[p0:p1], w.indices[p0:p1], w.indptr[r0 : r1 + 1] - p0),
+                shape=(int(r1 - r0), w.shape[1]),
+                copy=False,
+            )
+        )
+    return out
+
+
+def _matmul(blocks: list[sp.csr_matrix], x: np.ndarray) -> np.ndarray:
+    if len(blocks) == 1:
+        return np.asarray(blocks[0] @ x)
+    # scipy's sparse product releases the GIL: one row block per thread.
+    with ThreadPoolExecutor(len(blocks)) as ex:
+        parts = list(ex.map(lambda b: np.asarray(b @ x), blocks))
     return np.concatenate(parts)
 
 
@@ -87,10 +106,11 @@ def apply_bounces(
     v = first.shape[0]
     prev = np.asarray(first, np.float32)
     out = []
+    blocks = _row_blocks(w, threads) if bounces > 0 else []
     for _ in range(int(bounces)):
         o = outgoing(prev, albedo, transmittance)  # (V, 2, n², 3)
         c = o.shape[2] * o.shape[3]
-        nxt = _matmul(w, o.reshape(2 * v, c), threads).reshape(o.shape).astype(np.float32)
+        nxt = _matmul(blocks, o.reshape(2 * v, c)).reshape(o.shape).astype(np.float32, copy=False)
         out.append(nxt)
         prev = nxt
     return out

@@ -90,15 +90,23 @@ def _report(model, run) -> dict:
         "embree_rays_per_second": embree_calls / run.seconds
         if run.rays and run.seconds > 0
         else None,
+        # Plain Embree on a sample of the same rays, in the scene the run traces (cut-out faces
+        # cropped to their opaque texels); "_input" the same on the input triangles, where
+        # transparent texels stop rays early (a cheaper, wrong answer: for comparison only).
         "raw_embree_rays_per_second": raw,
         "ratio_to_raw": (rate / raw) if rate and raw else None,
+        "raw_embree_input_rays_per_second": run.raw_input_rays_per_second,
+        "ratio_to_raw_input": (rate / run.raw_input_rays_per_second)
+        if rate and run.raw_input_rays_per_second
+        else None,
+        "crop": run.crop,
         "cpu_seconds": round(run.cpu_seconds, 3),
         "raw_embree_rays_per_cpu_second": run.raw_rays_per_cpu_second,
         "cpu_ratio_to_raw": (run.rays / run.cpu_seconds / run.raw_rays_per_cpu_second)
         if run.rays and run.cpu_seconds > 0 and run.raw_rays_per_cpu_second
         else None,
         "resumed_chunks": run.resumed_chunks,
-        "timings": {k: round(v, 3) for k, v in run.timings.items()},
+        "timings": {k: round(float(v), 3) for k, v in run.timings.items()},
         "peak_memory_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
     }
 

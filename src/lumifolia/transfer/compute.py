@@ -29,8 +29,8 @@ from lumifolia import sh
 from lumifolia.cache import atomic_save_npz, load_npz
 from lumifolia.errors import LumifoliaError
 from lumifolia.plants.model import PlantModel
-from lumifolia.transfer import bounce, store
-from lumifolia.transfer.directions import fibonacci_sphere, hash_uniform, random_rotations
+from lumifolia.transfer import bounce, kernels, store
+from lumifolia.transfer.directions import fibonacci_sphere, random_rotations
 from lumifolia.transfer.geometry import FlatMesh, flatten
 from lumifolia.transfer.raycast import RayCaster, caster_for_mesh
 from lumifolia.transfer.types import Transfer
@@ -38,11 +38,7 @@ from lumifolia.transfer.types import Transfer
 # Ray origins move off the surface by this fraction of the bounding-box diagonal.
 OFFSET_FRACTION = 1e-4
 INTERPOLATIONS = ("stochastic", "barycentric")
-# Cut-out faces can be split into k² sub-triangles for the ray caster, dropping those over only
-# transparent texels (raycast.RayCaster._subdivide). Off (0) by default: on the broadleaf k = 4
-# halves the re-casts but the larger scene slows every Embree ray by ~40%, no net gain
-# (docs/prt.md, Performance).
-ALPHA_SUBDIVIDE = 0
+CHUNK_DIRECTIONS = 1 << 21
 
 
 @dataclass
@@ -63,6 +59,10 @@ class TransferRun:
     # a comparison that holds when other processes share the cores.
     cpu_seconds: float = 0.0
     raw_rays_per_cpu_second: float | None = None
+    # The same on the input triangles, transparent texels stopping rays (no cropping, no alpha).
+    raw_input_rays_per_second: float | None = None
+    raw_input_rays_per_cpu_second: float | None = None
+    crop: dict | None = None
 
 
 @dataclass
@@ -76,81 +76,100 @@ class _Context:
     base: np.ndarray  # (S, 3) float32
     ybase: np.ndarray  # (S, n²) float32
     rotations: np.ndarray  # (V, 3, 3) float64
+    rotations32: np.ndarray  # the same, float32 (ray directions)
     eps: float
 
 
 def _chunk_rays(ctx: _Context, a: int, b: int):
-    """Rays of vertices a..b: which (vertex, direction), side, origins, directions, cosines."""
-    rot = ctx.rotations[a:b].astype(np.float32)
-    vc = b - a
-    # dirs[v, k] = R_v d_k as one GEMM: (S, 3) @ (3, Vc·3) → (S, Vc, 3).
-    dirs = (ctx.base @ rot.transpose(2, 0, 1).reshape(3, vc * 3)).reshape(-1, vc, 3)
+    """Rays of vertices a..b: row (2·local vertex + side), direction index, origins, dirs, |cos|.
+
+    Rays come in (vertex, direction) order; leaves trace the whole sphere, bark its normal's
+    hemisphere only. Each start lies off the surface along the side's normal, then half that
+    distance back along the ray: strictly inside the side's half-space (a thin leaf never hits
+    its own plane), and a face meeting the vertex at a concave crease (box edge, leaf on a
+    twig) is still hit.
+    """
+    vc, s = b - a, ctx.samples
     n = ctx.mesh.normals[a:b]
-    # cos = (R_v d_k)·n_v = d_k·(R_vᵀ n_v): another small GEMM.
-    cosn = np.einsum("vji,vj->vi", rot, n) @ ctx.base.T  # (Vc, S)
-    two = ctx.mesh.two_sided[a:b]
-    need = (cosn > 0.0) | (two[:, None] & (cosn < 0.0))
-    vi, ki = np.nonzero(need)
-    c = cosn[vi, ki]
-    side = (c < 0.0).astype(np.int64)
-    d = np.ascontiguousarray(dirs[ki, vi])
     off = np.array([ctx.eps, -ctx.eps], np.float32)
-    # Off the surface along the side's normal, then half that distance back along the ray: the
-    # start lies strictly inside the side's half-space (a thin leaf never hits its own plane), and
-    # a face meeting the vertex at a concave crease (box edge, leaf on a twig) is still hit.
-    # The per-(vertex, side) part is formed once per chunk (Vc×2 points) and gathered once.
     start = (ctx.mesh.positions[a:b] + ctx.mesh.inset[a:b])[:, None, :] + off[None, :, None] * n[
         :, None, :
     ]
-    o = start[vi, side]
-    o -= np.float32(0.5 * ctx.eps) * d
-    return vi, ki, side, o, d, np.abs(c)
+    m = vc * s
+    o, d = np.empty((m, 3), np.float32), np.empty((m, 3), np.float32)
+    row, direction = np.empty(m, np.int32), np.empty(m, np.int32)
+    cos = np.empty(m, np.float32)
+    k = kernels.make_rays(
+        ctx.rotations32[a:b],
+        ctx.base,
+        n,
+        start.astype(np.float32),
+        ctx.mesh.two_sided[a:b],
+        np.float32(0.5 * ctx.eps),
+        o,
+        d,
+        row,
+        direction,
+        cos,
+    )
+    return row[:k], direction[:k], o[:k], d[:k], cos[:k]
 
 
-def _trace_chunk(ctx: _Context, a: int, b: int) -> dict:
-    """All the work for vertices a..b (in a worker thread; numpy and Embree release the GIL)."""
-    vi, ki, side, o, d, cos = _chunk_rays(ctx, a, b)
+def _time_raw(ctx: _Context, o: np.ndarray, d: np.ndarray) -> dict:
+    """Plain Embree on a chunk's own rays, timed on this thread: the traced scene (cut-out faces
+    cropped), then the input triangles as given (whose transparent texels stop rays early, a
+    cheaper but wrong answer)."""
+    out = {}
+    for key, input_mesh in (("raw", False), ("raw_input", True)):
+        c0, t0 = time.thread_time(), time.perf_counter()
+        ctx.caster.intersect_raw(o, d, threads=1, input_mesh=input_mesh)
+        out[key + "_cpu"] = np.array(time.thread_time() - c0)
+        out[key + "_wall"] = np.array(time.perf_counter() - t0)
+    return out
+
+
+def _trace_chunk(ctx: _Context, a: int, b: int, measure_raw: bool = False) -> dict:
+    """All the work for vertices a..b (in a worker thread; Embree and the kernels drop the GIL)."""
+    row, direction, o, d, cos = _chunk_rays(ctx, a, b)
     hits = ctx.caster.intersect(o, d, threads=1)
-    s = ctx.samples
-    w = (4.0 * np.pi / s) * cos
-    miss = hits.prim < 0
-    vc = b - a
-    acc = np.zeros((vc, 2, s), np.float32)
-    acc[vi[miss], side[miss], ki[miss]] = w[miss]
+    raw = _time_raw(ctx, o, d) if measure_raw else {}
+    s, vc = ctx.samples, b - a
+    acc = np.zeros(vc * 2 * s, np.float32)
+    per_hit = 1 if ctx.interpolation == "stochastic" else 3
+    cap = per_hit * int(o.shape[0])
+    rows, cols = np.empty(cap, np.int32), np.empty(cap, np.int32)
+    vals = np.empty(cap, np.float32)
+    n = kernels.shadow_and_records(
+        row,
+        direction,
+        cos,
+        d,
+        hits.prim,
+        hits.u,
+        hits.v,
+        s,
+        a,
+        ctx.mesh.face_normals,
+        ctx.mesh.faces,
+        kernels.seed_mix(ctx.seed),
+        ctx.interpolation == "stochastic",
+        acc,
+        rows,
+        cols,
+        vals,
+    )
     tb = (acc.reshape(vc * 2, s) @ ctx.ybase).reshape(vc, 2, -1)  # base-frame coefficients
-    tb = tb.astype(np.float64)
     # Vertex v's directions are R_v d_k, so its coefficients are D(R_v) · (base-frame ones).
     shadowed = sh.rotate(tb.transpose(0, 2, 1), ctx.rotations[a:b]).transpose(0, 2, 1)
     shadowed[~ctx.mesh.two_sided[a:b], 1] = 0.0
-
-    h = np.nonzero(~miss)[0]
-    prim = hits.prim[h]
-    row = 2 * (a + vi[h]) + side[h]
-    # Side of q the ray arrives at: front (0) when it travels against q's normal.
-    sq = (np.einsum("hj,hj->h", ctx.mesh.face_normals[prim], d[h]) > 0.0).astype(np.int64)
-    u = hits.u[h].astype(np.float64)
-    v = hits.v[h].astype(np.float64)
-    corners = ctx.mesh.faces[prim]  # (H, 3)
-    if ctx.interpolation == "stochastic":
-        r = hash_uniform(
-            (a + vi[h]).astype(np.uint64) * np.uint64(s) + ki[h].astype(np.uint64), ctx.seed
-        )
-        j = np.where(r < 1.0 - u - v, 0, np.where(r < 1.0 - v, 1, 2))
-        cols = 2 * corners[np.arange(h.size), j].astype(np.int64) + sq
-        vals = w[h]
-        rows = row
-    else:
-        cols = (2 * corners.astype(np.int64) + sq[:, None]).reshape(-1)
-        vals = (w[h, None] * np.stack([1.0 - u - v, u, v], axis=1)).reshape(-1)
-        rows = np.repeat(row, 3)
-    order = np.argsort(rows, kind="stable")
     return {
         "shadowed": shadowed.astype(np.float32),
-        "rows": rows[order].astype(np.int32),
-        "cols": cols[order].astype(np.int32),
-        "vals": vals[order].astype(np.float32),
+        "rows": rows[:n].copy(),
+        "cols": cols[:n].copy(),
+        "vals": vals[:n].copy(),
         "rays": np.array(o.shape[0], np.int64),
-        "hits": np.array(h.size, np.int64),
+        "hits": np.array(int(np.count_nonzero(hits.prim >= 0)), np.int64),
+        **raw,
     }
 
 
@@ -183,7 +202,7 @@ def run_transfer(
     reuse: bool = True,
     measure_raw: bool = False,
     robust: bool = False,
-    alpha_subdivide: int = ALPHA_SUBDIVIDE,
+    alpha_crop: bool = True,
 ) -> TransferRun:
     """compute_transfer with a report: timings, ray counts, cache use, raw Embree rate."""
     _validate(order, samples, bounces, interpolation)
@@ -198,6 +217,8 @@ def run_transfer(
         "offset_fraction": OFFSET_FRACTION,
         "directions": "fibonacci+per-vertex-random-rotation",
         "robust": bool(robust),
+        # 2: cut-out faces cropped for ray casting, (vertex, direction)-ordered rays.
+        "tracer": 2,
     }
     digest = store.input_hash(model, settings)
     cdir = store.resolve_cache_dir(cache_dir)
@@ -211,10 +232,11 @@ def run_transfer(
             pass  # unreadable cache: recompute and overwrite it
 
     timings: dict = {}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     mesh = flatten(model)
-    caster = caster_for_mesh(mesh, threads=threads, robust=robust, alpha_subdivide=alpha_subdivide)
+    caster = caster_for_mesh(mesh, threads=threads, robust=robust, alpha_crop=alpha_crop)
     base = fibonacci_sphere(int(samples))
+    rotations = random_rotations(mesh.n_vertices, seed)
     ctx = _Context(
         mesh=mesh,
         caster=caster,
@@ -224,17 +246,20 @@ def run_transfer(
         interpolation=interpolation,
         base=base.astype(np.float32),
         ybase=sh.eval_basis(base, int(order)).astype(np.float32),
-        rotations=random_rotations(mesh.n_vertices, seed),
+        rotations=rotations,
+        rotations32=rotations.astype(np.float32),
         eps=OFFSET_FRACTION * mesh.scale,
     )
     timings["setup"] = time.perf_counter() - t0
+    timings["setup_cpu"] = time.process_time() - c0
 
     nv = mesh.n_vertices
-    # ~2M rays a chunk, and at least 4 chunks a thread so both cores stay busy on small plants.
+    # ~2M directions a chunk (measured: 0.5M costs ~20 % more CPU in all, per-chunk work), and at
+    # least 4 chunks a thread so both cores stay busy on small plants.
     cv = (
         int(chunk_vertices)
         if chunk_vertices
-        else max(1, min((1 << 21) // int(samples), -(-nv // (4 * max(1, threads)))))
+        else max(1, min(CHUNK_DIRECTIONS // int(samples), -(-nv // (4 * max(1, threads)))))
     )
     chunks = [(a, min(a + cv, nv)) for a in range(0, nv, cv)]
     pdir = store.partial_dir(cdir, digest) if use_cache else None
@@ -249,16 +274,25 @@ def run_transfer(
                     f.unlink(missing_ok=True)  # damaged: trace it again
     resumed = len(results)
 
+    # The raw Embree rate is taken on the rays of ~1 chunk in 16, spread over the run (the same
+    # rays, under the same load as the rest), each traced once more without our layer.
+    raw_chunks: set[int] = set()
+    results_raw: dict[int, tuple[int, dict]] = {}
+    if measure_raw and len(results) < len(chunks):
+        n_sample = min(len(chunks), max(2, len(chunks) // 16))
+        raw_chunks = {int(round(x)) for x in np.linspace(0, len(chunks) - 1, n_sample + 2)[1:-1]}
+        caster.intersect_raw(ctx.base[:1], ctx.base[:1], input_mesh=True)  # build its BVH now
+
     def work(i: int) -> dict:
         a, b = chunks[i]
-        res = _trace_chunk(ctx, a, b)
+        res = _trace_chunk(ctx, a, b, measure_raw=i in raw_chunks)
         if pdir is not None:
             atomic_save_npz(pdir / f"chunk_{i:05d}_{a}_{b}.npz", **res)
         return res
 
     from tqdm import tqdm
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     done_v = sum(chunks[i][1] - chunks[i][0] for i in results)
     bar = tqdm(
         total=nv,
@@ -283,6 +317,10 @@ def run_transfer(
             for fut in finished:
                 i = running.pop(fut)
                 results[i] = fut.result()
+                if "raw_cpu" in results[i]:
+                    r = results[i]
+                    keys = ("raw_cpu", "raw_wall", "raw_input_cpu", "raw_input_wall")
+                    results_raw[i] = (int(r["rays"]), {k: float(r.pop(k)) for k in keys})
                 bar.update(chunks[i][1] - chunks[i][0])
                 nxt = next(it, None)
                 if nxt is not None:
@@ -291,8 +329,9 @@ def run_transfer(
         ex.shutdown(wait=True, cancel_futures=True)
         bar.close()
     timings["trace"] = time.perf_counter() - t0
+    timings["trace_cpu"] = time.process_time() - c0
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     shadowed = np.concatenate([results[i]["shadowed"] for i in range(len(chunks))])
     rays = int(sum(int(results[i]["rays"]) for i in results))
     nhits = int(sum(int(results[i]["hits"]) for i in results))
@@ -314,27 +353,23 @@ def run_transfer(
         del w
     results.clear()
     timings["bounces"] = time.perf_counter() - t0
+    timings["bounces_cpu"] = time.process_time() - c0
 
-    raw = raw_cpu = None
-    if measure_raw:
-        # The plain Embree rate on a sample of the same rays (middle chunks, ≥ 1M rays).
-        t0, c0 = time.perf_counter(), time.process_time()
-        os_, ds_, n = [], [], 0
-        mid = len(chunks) // 2
-        for a, b in chunks[mid:] + chunks[:mid]:
-            _, _, _, o, d, _ = _chunk_rays(ctx, a, b)
-            os_.append(o)
-            ds_.append(d)
-            n += o.shape[0]
-            if n >= 1 << 20:
-                break
-        o, d = np.concatenate(os_), np.concatenate(ds_)
-        t1, c1 = time.perf_counter(), time.process_time()
-        caster.intersect_raw(o, d, threads=threads)
-        raw = o.shape[0] / max(time.perf_counter() - t1, 1e-9)
-        raw_cpu = o.shape[0] / max(time.process_time() - c1, 1e-9)
-        timings["raw_sample"] = time.perf_counter() - t0
-        timings["raw_sample_cpu"] = time.process_time() - c0
+    raw = raw_cpu = raw_input = raw_input_cpu = None
+    sampled = [results_raw[i] for i in sorted(results_raw)]
+    if sampled:
+        n_raw = sum(r[0] for r in sampled)
+        tot = {k: sum(r[1][k] for r in sampled) for k in sampled[0][1]}
+        k_threads = max(1, min(int(threads), len(chunks)))
+        # Each raw slice ran on one thread beside the other workers: its per-thread wall rate
+        # times the thread count is the throughput plain Embree would have had on all of them.
+        raw = k_threads * n_raw / max(tot["raw_wall"], 1e-9)
+        raw_cpu = n_raw / max(tot["raw_cpu"], 1e-9)
+        raw_input = k_threads * n_raw / max(tot["raw_input_wall"], 1e-9)
+        raw_input_cpu = n_raw / max(tot["raw_input_cpu"], 1e-9)
+        timings["raw_sample"] = (tot["raw_wall"] + tot["raw_input_wall"]) / k_threads
+        timings["raw_sample_cpu"] = tot["raw_cpu"] + tot["raw_input_cpu"]
+        timings["raw_sample_rays"] = n_raw
 
     tr = Transfer(
         order=int(order),
@@ -362,6 +397,9 @@ def run_transfer(
         timings=timings,
         cpu_seconds=cpu_seconds,
         raw_rays_per_cpu_second=raw_cpu,
+        raw_input_rays_per_second=raw_input,
+        raw_input_rays_per_cpu_second=raw_input_cpu,
+        crop=getattr(caster, "crop_stats", None),
     )
 
 
@@ -373,7 +411,7 @@ def bounce_operator(
     interpolation: str = "stochastic",
     threads: int = 2,
     robust: bool = False,
-    alpha_subdivide: int = ALPHA_SUBDIVIDE,
+    alpha_crop: bool = True,
 ):
     """Trace a plant once (no cache) → (W, FlatMesh).
 
@@ -383,21 +421,21 @@ def bounce_operator(
     _validate(1, samples, 0, interpolation)
     mesh = flatten(model)
     base = fibonacci_sphere(int(samples))
+    rotations = random_rotations(mesh.n_vertices, seed)
     ctx = _Context(
         mesh=mesh,
-        caster=caster_for_mesh(
-            mesh, threads=threads, robust=robust, alpha_subdivide=alpha_subdivide
-        ),
+        caster=caster_for_mesh(mesh, threads=threads, robust=robust, alpha_crop=alpha_crop),
         order=1,
         samples=int(samples),
         seed=int(seed),
         interpolation=interpolation,
         base=base.astype(np.float32),
         ybase=sh.eval_basis(base, 1).astype(np.float32),
-        rotations=random_rotations(mesh.n_vertices, seed),
+        rotations=rotations,
+        rotations32=rotations.astype(np.float32),
         eps=OFFSET_FRACTION * mesh.scale,
     )
-    cv = max(1, (1 << 21) // int(samples))
+    cv = max(1, CHUNK_DIRECTIONS // int(samples))
     parts = [
         _trace_chunk(ctx, a, min(a + cv, mesh.n_vertices)) for a in range(0, mesh.n_vertices, cv)
     ]

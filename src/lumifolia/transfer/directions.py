@@ -40,17 +40,3 @@ def random_rotations(n: int, seed: int) -> np.ndarray:
         ],
         axis=-2,
     )
-
-
-def hash_uniform(keys: np.ndarray, seed: int) -> np.ndarray:
-    """Deterministic uniform [0, 1) numbers from integer keys (splitmix64), float64.
-
-    Used where a random choice must not depend on how the work was chunked.
-    """
-    with np.errstate(over="ignore"):
-        z = np.asarray(keys, np.uint64) + np.uint64((int(seed) * 0x9E3779B97F4A7C15) % 2**64)
-        z = z + np.uint64(0x9E3779B97F4A7C15)
-        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-        z = z ^ (z >> np.uint64(31))
-    return (z >> np.uint64(11)).astype(np.float64) * (1.0 / 2**53)

@@ -10,9 +10,9 @@ that hit, until every ray is opaque-hit or escaped.
     hits = caster.intersect(origins, dirs)          # Hits(prim, u, v, t), prim -1 = miss
     blocked = caster.occluded(origins, dirs, tmax)  # bool per ray
 
-``alpha_subdivide=k`` (off by default) splits cut-out faces into k² sub-triangles and drops
-the ones over transparent texels only: fewer re-casts, but a larger scene; measured no net
-gain on the broadleaf (docs/prt.md, Performance). Hits always refer to the input faces.
+With ``alpha_crop`` (the default) each cut-out face is traced as a fan of a few triangles
+over a convex polygon holding all its opaque texels (alpha_crop.py): on the broadleaf the
+re-casts fall from 1.2 to 0.04 per ray. Hits always refer to the input faces.
 
 Barycentrics follow Embree: hit = (1-u-v)·v0 + u·v1 + v·v2 of face ``prim``.
 Texture lookups are nearest-texel with wrap-around; textures are stored top row
@@ -29,6 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from lumifolia.errors import LumifoliaError
+from lumifolia.transfer import kernels
+from lumifolia.transfer.alpha_crop import crop_cutout_faces
 
 
 @dataclass
@@ -69,7 +71,7 @@ class RayCaster:
         threads: int = 2,
         batch: int = 262144,
         max_layers: int = 64,
-        alpha_subdivide: int = 0,
+        alpha_crop: bool = True,
     ) -> None:
         from embreex import rtcore_scene as rtcs
         from embreex.mesh_construction import TriangleMesh
@@ -106,11 +108,13 @@ class RayCaster:
             self._has_alpha = True
             masks = [np.asarray(m, bool) for m in masks]
             uvs = np.asarray(uvs, np.float32).reshape(-1, 2)
-            if int(alpha_subdivide) > 1:
-                scene_pos, scene_faces, uvs, fm = self._subdivide(
-                    pos, fcs, uvs, fm, masks, int(alpha_subdivide)
-                )
+            if alpha_crop:
+                crop = crop_cutout_faces(pos, fcs, uvs, fm, masks)
+                scene_pos, scene_faces = crop.positions, crop.faces
+                uvs, fm = crop.uvs, crop.face_mask
                 fcs = scene_faces
+                self._parent, self._bmap = crop.parent, crop.bary_map
+                self.crop_stats = crop.stats
             sizes = np.array([m.shape for m in masks], np.int64)  # (M, 2) rows, cols
             offs = np.concatenate([[0], np.cumsum(sizes[:, 0] * sizes[:, 1])[:-1]])
             cut = fm >= 0
@@ -125,115 +129,28 @@ class RayCaster:
                 ],
                 axis=1,
             ).astype(np.int32)
-            fuv = np.asarray(uvs, np.float32)[fcs]  # (F, 3, 2)
-            # (F, 6) float32: uv0, uv1 - uv0, uv2 - uv0.
-            self._face_uv = np.ascontiguousarray(
-                np.concatenate([fuv[:, 0], fuv[:, 1] - fuv[:, 0], fuv[:, 2] - fuv[:, 0]], axis=1)
+            fuv = np.asarray(uvs, np.float64)[fcs]  # (F, 3, 2)
+            fuv -= np.floor(fuv.min(axis=1, keepdims=True))  # same texels, smaller numbers
+            wh = self._face_tex[:, :2].astype(np.float64)[:, None, :]
+            fx = fuv * wh  # texel units: x = u·W (column), y = v·H (row)
+            # (F, 6) float32: x0, x1 - x0, x2 - x0, y0, y1 - y0, y2 - y0.
+            self._face_texel = np.ascontiguousarray(
+                np.stack(
+                    [
+                        fx[:, 0, 0],
+                        fx[:, 1, 0] - fx[:, 0, 0],
+                        fx[:, 2, 0] - fx[:, 0, 0],
+                        fx[:, 0, 1],
+                        fx[:, 1, 1] - fx[:, 0, 1],
+                        fx[:, 2, 1] - fx[:, 0, 1],
+                    ],
+                    axis=1,
+                ).astype(np.float32)
             )
             self._mask_flat = np.concatenate([np.asarray(m, bool).reshape(-1) for m in masks])
         self.scene_triangles = int(scene_faces.shape[0])
         self._scene = rtcs.EmbreeScene(robust=robust)
         self._mesh = TriangleMesh(self._scene, scene_pos, scene_faces)
-
-    def _subdivide(self, pos, fcs, uvs, fm, masks, k):
-        """Split every cut-out face into k² sub-triangles and classify each against its texels.
-
-        Why: a leaf quad is mostly transparent texels, and each ray that lands on one costs a
-        full closest-hit re-cast. A sub-triangle whose texels (its UV bounding box plus one
-        texel of margin, so nearest-texel round-off cannot escape it) are all transparent
-        is dropped from the scene: rays pass it without a re-cast. One whose texels are all
-        opaque becomes an opaque face (no texel look-up). The rest keep the alpha test on
-        their own UVs. Hits are mapped back to the original face and its barycentrics, so
-        callers see the input mesh. Sub-triangles whose UVs straddle a wrap-around seam stay
-        alpha-tested. Exact: a ray through a dropped sub-triangle would have passed anyway.
-        """
-        cut_idx = np.nonzero(fm >= 0)[0]
-        # Barycentric grid of one face: points (i, j) with u = i/k, v = j/k.
-        ii, jj = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
-        ok = ii + jj <= k
-        gi, gj = ii[ok], jj[ok]
-        gid = -np.ones((k + 1, k + 1), np.int64)
-        gid[gi, gj] = np.arange(gi.size)
-        tri = []
-        for i in range(k):
-            for j in range(k - i):
-                tri.append((gid[i, j], gid[i + 1, j], gid[i, j + 1]))
-                if i + j <= k - 2:
-                    tri.append((gid[i + 1, j], gid[i + 1, j + 1], gid[i, j + 1]))
-        tri = np.array(tri, np.int64)  # (k², 3) indices into the grid, winding kept
-        bu, bv = gi / k, gj / k  # (G,)
-        bary = np.stack([1.0 - bu - bv, bu, bv], axis=1)  # (G, 3)
-        fp = pos[fcs[cut_idx]].astype(np.float64)  # (C, 3, 3)
-        fuv = uvs[fcs[cut_idx]].astype(np.float64)  # (C, 3, 2)
-        gpos = np.einsum("gk,ckx->cgx", bary, fp)  # (C, G, 3)
-        guv = np.einsum("gk,ckx->cgx", bary, fuv)  # (C, G, 2)
-        # Corners exactly on the original vertices (no round-off at shared edges' ends).
-        gpos[:, gid[0, 0]], gpos[:, gid[k, 0]], gpos[:, gid[0, k]] = fp[:, 0], fp[:, 1], fp[:, 2]
-        ng, ns = gi.size, tri.shape[0]
-        suv = guv[:, tri]  # (C, k², 3, 2)
-        # Classify each sub-triangle with a summed-area table of its mask's opacity.
-        state = np.full((cut_idx.size, ns), 2, np.int8)  # 0 drop, 1 opaque, 2 alpha-tested
-        mat = fm[cut_idx]
-        for m_i, m in enumerate(masks):
-            sel = np.nonzero(mat == m_i)[0]
-            if sel.size == 0:
-                continue
-            h, w = m.shape
-            sat = np.zeros((h + 1, w + 1), np.int64)
-            sat[1:, 1:] = np.cumsum(np.cumsum(m, axis=0), axis=1)
-            t = suv[sel]
-            lo, hi = t.min(axis=2), t.max(axis=2)  # (S, k², 2)
-            shift = np.floor(lo)
-            lo, hi = lo - shift, hi - shift
-            inside = hi[..., 0] < 1.0
-            inside &= hi[..., 1] < 1.0
-            c0 = np.clip(np.floor(lo[..., 0] * w).astype(np.int64) - 1, 0, w - 1)
-            c1 = np.clip(np.floor(hi[..., 0] * w).astype(np.int64) + 1, 0, w - 1)
-            r0 = np.clip(np.floor(lo[..., 1] * h).astype(np.int64) - 1, 0, h - 1)
-            r1 = np.clip(np.floor(hi[..., 1] * h).astype(np.int64) + 1, 0, h - 1)
-            opaque = sat[r1 + 1, c1 + 1] - sat[r0, c1 + 1] - sat[r1 + 1, c0] + sat[r0, c0]
-            area = (r1 - r0 + 1) * (c1 - c0 + 1)
-            st = np.where(opaque == 0, 0, np.where(opaque == area, 1, 2)).astype(np.int8)
-            state[sel] = np.where(inside, st, 2)
-        # A face with nothing to drop stays one triangle (alpha-tested, or opaque if all its
-        # sub-triangles are): more triangles make every Embree ray slower, so split only where
-        # the split removes transparent area.
-        whole = ~(state == 0).any(axis=1)
-        all_opaque = (state == 1).all(axis=1)
-        state[whole] = -1
-        keep_c, keep_s = np.nonzero(state > 0)
-        # New vertices: every face's grid (unused grid points are harmless for Embree).
-        base_v = pos.shape[0]
-        new_pos = np.concatenate([pos, gpos.reshape(-1, 3).astype(np.float32)])
-        new_uvs = np.concatenate([uvs, guv.reshape(-1, 2).astype(np.float32)])
-        sub_faces = base_v + keep_c[:, None] * ng + tri[keep_s]
-        uncut = np.concatenate([np.nonzero(fm < 0)[0], cut_idx[whole]])
-        uncut_fm = np.concatenate(
-            [np.full(int((fm < 0).sum()), -1, np.int32), np.where(all_opaque, -1, mat)[whole]]
-        )
-        faces = np.concatenate([fcs[uncut].astype(np.int64), sub_faces]).astype(np.int32)
-        new_fm = np.concatenate(
-            [uncut_fm, np.where(state[keep_c, keep_s] == 1, -1, mat[keep_c])]
-        ).astype(np.int32)
-        parent = np.concatenate([uncut, cut_idx[keep_c]]).astype(np.int32)
-        # Barycentric map: (u, v)_parent = c0 + u'·(c1 - c0) + v'·(c2 - c0) of the sub-triangle.
-        cb = np.stack([bu, bv], axis=1)[tri[keep_s]]  # (K, 3, 2)
-        bmap = np.zeros((faces.shape[0], 6), np.float32)
-        bmap[: uncut.size] = (0.0, 0.0, 1.0, 0.0, 0.0, 1.0)
-        bmap[uncut.size :, 0:2] = cb[:, 0]
-        bmap[uncut.size :, 2:4] = cb[:, 1] - cb[:, 0]
-        bmap[uncut.size :, 4:6] = cb[:, 2] - cb[:, 0]
-        self._parent = parent
-        self._bmap = bmap
-        self.subdivision = {
-            "k": k,
-            "cut_faces": int(cut_idx.size),
-            "kept_whole": int(whole.sum()),
-            "dropped": int((state == 0).sum()),
-            "opaque": int((state == 1).sum()),
-            "alpha_tested": int((state == 2).sum()),
-        }
-        return new_pos, faces, new_uvs, new_fm
 
     @property
     def has_alpha(self) -> bool:
@@ -242,28 +159,20 @@ class RayCaster:
     # --- alpha -------------------------------------------------------------------------------
 
     def transparent(self, prim: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """True where a hit (prim ≥ 0, barycentrics u, v) lands on a cut-out texel."""
+        """True where a hit (prim ≥ 0 a face of the traced scene, barycentrics u, v) lands on a
+        cut-out texel."""
         out = np.zeros(prim.shape, bool)
-        if not self._has_alpha:
-            return out
-        idx = np.nonzero(prim >= 0)[0]
-        f = prim[idx]
-        keep = self._face_cut[f]
-        idx, f = idx[keep], f[keep]
-        if idx.size == 0:
-            return out
-        fuv = self._face_uv[f]
-        tex = self._face_tex[f]
-        bu = u[idx, None]
-        bv = v[idx, None]
-        uv = fuv[:, 0:2] + bu * fuv[:, 2:4] + bv * fuv[:, 4:6]
-        uv -= np.floor(uv)  # wrap (repeat)
-        col = np.minimum((uv[:, 0] * tex[:, 0]).astype(np.int64), tex[:, 0] - 1)
-        row = np.minimum((uv[:, 1] * tex[:, 1]).astype(np.int64), tex[:, 1] - 1)
-        row *= tex[:, 0]
-        row += col
-        row += tex[:, 2]
-        out[idx] = ~self._mask_flat[row]
+        if self._has_alpha and prim.size:
+            kernels.transparent(
+                np.ascontiguousarray(prim, np.int32),
+                np.ascontiguousarray(u, np.float32),
+                np.ascontiguousarray(v, np.float32),
+                self._face_cut,
+                self._face_texel,
+                self._face_tex,
+                self._mask_flat,
+                out,
+            )
         return out
 
     # --- single batches (one thread) ---------------------------------------------------------
@@ -274,10 +183,12 @@ class RayCaster:
 
     def _intersect_batch(self, o: np.ndarray, d: np.ndarray, tmax: np.ndarray | None) -> Hits:
         r = self._run(o, d, tmax)
-        prim = np.array(r["primID"], np.int32)
-        u = np.array(r["u"], np.float32)
-        v = np.array(r["v"], np.float32)
-        t = np.where(prim >= 0, r["tfar"], np.float32(np.inf)).astype(np.float32)
+        # embreex hands back fresh arrays: use them in place.
+        prim = np.asarray(r["primID"], np.int32)
+        u = np.asarray(r["u"], np.float32)
+        v = np.asarray(r["v"], np.float32)
+        t = np.asarray(r["tfar"], np.float32)
+        t[prim < 0] = np.inf
         if self._has_alpha:
             # Only the rays on a transparent texel are re-cast; their origin, direction and tmax
             # are compacted once per layer from the previous layer's (shrinking) arrays, never
@@ -313,13 +224,7 @@ class RayCaster:
             with self._lock:
                 self.alpha_recasts += recasts
         if self._parent is not None:
-            h = np.nonzero(prim >= 0)[0]
-            sp = prim[h]
-            bm = self._bmap[sp]
-            uh, vh = u[h], v[h]
-            u[h] = bm[:, 0] + uh * bm[:, 2] + vh * bm[:, 4]
-            v[h] = bm[:, 1] + uh * bm[:, 3] + vh * bm[:, 5]
-            prim[h] = self._parent[sp]
+            kernels.map_to_parent(prim, u, v, self._parent, self._bmap)
         return Hits(prim, u, v, t)
 
     # --- batched, threaded -------------------------------------------------------------------
@@ -386,27 +291,39 @@ class RayCaster:
         return np.concatenate(parts) if parts else np.zeros(0, bool)
 
     def intersect_raw(
-        self, origins: np.ndarray, dirs: np.ndarray, *, threads: int | None = None
+        self,
+        origins: np.ndarray,
+        dirs: np.ndarray,
+        *,
+        threads: int | None = None,
+        input_mesh: bool = False,
     ) -> np.ndarray:
-        """Plain Embree closest hit (no alpha, no post-processing): the reference rate."""
-        o, d, _ = self._prepare(origins, dirs, None)
-        scene = self._scene
-        if self._parent is not None:
-            # The reference is Embree on the input triangles, not on the cut-out-trimmed scene.
-            with self._lock:
-                if self._plain_scene is None:
-                    from embreex import rtcore_scene as rtcs
-                    from embreex.mesh_construction import TriangleMesh
+        """Plain Embree closest hit (no alpha test, no post-processing): the reference rate.
 
-                    self._plain_scene = rtcs.EmbreeScene(robust=self._robust)
-                    self._plain_mesh = TriangleMesh(self._plain_scene, self._positions, self.faces)
-                scene = self._plain_scene
+        On the scene this caster traces (with cut-out faces cropped), or with ``input_mesh`` on
+        the input triangles as given (whose transparent texels then stop rays early).
+        """
+        o, d, _ = self._prepare(origins, dirs, None)
+        scene = self._scene if not input_mesh else self.input_scene()
         parts = self._map(
             lambda a, b: scene.run(o[a:b], d[a:b], dists=None, output=True)["primID"],
             o.shape[0],
             threads,
         )
         return np.concatenate(parts) if parts else np.zeros(0, np.int32)
+
+    def input_scene(self):
+        """Embree scene of the input triangles (the traced one when nothing was cropped)."""
+        if self._parent is None:
+            return self._scene
+        with self._lock:
+            if self._plain_scene is None:
+                from embreex import rtcore_scene as rtcs
+                from embreex.mesh_construction import TriangleMesh
+
+                self._plain_scene = rtcs.EmbreeScene(robust=self._robust)
+                self._plain_mesh = TriangleMesh(self._plain_scene, self._positions, self.faces)
+        return self._plain_scene
 
 
 def caster_for_mesh(mesh, **kwargs) -> RayCaster:
