@@ -1,12 +1,13 @@
 """The PRT precompute: trace every vertex's rays once, project the shadowed term, then bounce.
 
-Pipeline (see docs/prt.md for the maths):
+Pipeline (see docs/prt.md for the maths and the measurements):
 
-1. Flatten the plant (all parts, part order) and build one Embree scene (alpha cut-outs on).
-2. Vertices in chunks; per chunk and thread: S directions per vertex (Fibonacci set
-   turned by the vertex's own random rotation), the rays each side needs (bark: its
-   normal's hemisphere only; leaves: the whole sphere, split by side), closest hits
-   through cut-outs, then
+1. Flatten the plant (all parts, part order) and build one Embree scene, cut-out faces cropped
+   to their opaque texels (raycast.py, alpha_crop.py).
+2. Vertices in chunks; per chunk and thread (the per-ray loops are kernels.py):
+   S directions per vertex (Fibonacci set turned by the vertex's own random rotation), the
+   rays each side needs (bark: its normal's hemisphere only; leaves: the whole sphere, split
+   by side), closest hits through cut-outs, then
    - shadowed: Σ_k (4π/S)|n·ω_k| [escaped] y(ω_k), projected in the base frame with one
      matrix product and rotated to the vertex frame with lumifolia.sh.rotate;
    - hit records: the sparse row of the bounce operator (see bounce.py).
@@ -78,6 +79,28 @@ class _Context:
     rotations: np.ndarray  # (V, 3, 3) float64
     rotations32: np.ndarray  # the same, float32 (ray directions)
     eps: float
+
+
+def _make_context(
+    model: PlantModel, order: int, samples: int, seed: int, interpolation: str, **caster_options
+) -> _Context:
+    """Flatten the plant, build its ray caster, the direction set and the per-vertex rotations."""
+    mesh = flatten(model)
+    base = fibonacci_sphere(int(samples))
+    rotations = random_rotations(mesh.n_vertices, seed)
+    return _Context(
+        mesh=mesh,
+        caster=caster_for_mesh(mesh, **caster_options),
+        order=int(order),
+        samples=int(samples),
+        seed=int(seed),
+        interpolation=interpolation,
+        base=base.astype(np.float32),
+        ybase=sh.eval_basis(base, int(order)).astype(np.float32),
+        rotations=rotations,
+        rotations32=rotations.astype(np.float32),
+        eps=OFFSET_FRACTION * mesh.scale,
+    )
 
 
 def _chunk_rays(ctx: _Context, a: int, b: int):
@@ -233,23 +256,17 @@ def run_transfer(
 
     timings: dict = {}
     t0, c0 = time.perf_counter(), time.process_time()
-    mesh = flatten(model)
-    caster = caster_for_mesh(mesh, threads=threads, robust=robust, alpha_crop=alpha_crop)
-    base = fibonacci_sphere(int(samples))
-    rotations = random_rotations(mesh.n_vertices, seed)
-    ctx = _Context(
-        mesh=mesh,
-        caster=caster,
-        order=int(order),
-        samples=int(samples),
-        seed=int(seed),
-        interpolation=interpolation,
-        base=base.astype(np.float32),
-        ybase=sh.eval_basis(base, int(order)).astype(np.float32),
-        rotations=rotations,
-        rotations32=rotations.astype(np.float32),
-        eps=OFFSET_FRACTION * mesh.scale,
+    ctx = _make_context(
+        model,
+        order,
+        samples,
+        seed,
+        interpolation,
+        threads=threads,
+        robust=robust,
+        alpha_crop=alpha_crop,
     )
+    mesh, caster = ctx.mesh, ctx.caster
     timings["setup"] = time.perf_counter() - t0
     timings["setup_cpu"] = time.process_time() - c0
 
@@ -419,22 +436,17 @@ def bounce_operator(
     mesh; for tests and for other stages that want to push their own light through the plant.
     """
     _validate(1, samples, 0, interpolation)
-    mesh = flatten(model)
-    base = fibonacci_sphere(int(samples))
-    rotations = random_rotations(mesh.n_vertices, seed)
-    ctx = _Context(
-        mesh=mesh,
-        caster=caster_for_mesh(mesh, threads=threads, robust=robust, alpha_crop=alpha_crop),
-        order=1,
-        samples=int(samples),
-        seed=int(seed),
-        interpolation=interpolation,
-        base=base.astype(np.float32),
-        ybase=sh.eval_basis(base, 1).astype(np.float32),
-        rotations=rotations,
-        rotations32=rotations.astype(np.float32),
-        eps=OFFSET_FRACTION * mesh.scale,
+    ctx = _make_context(
+        model,
+        1,
+        samples,
+        seed,
+        interpolation,
+        threads=threads,
+        robust=robust,
+        alpha_crop=alpha_crop,
     )
+    mesh = ctx.mesh
     cv = max(1, CHUNK_DIRECTIONS // int(samples))
     parts = [
         _trace_chunk(ctx, a, min(a + cv, mesh.n_vertices)) for a in range(0, mesh.n_vertices, cv)
