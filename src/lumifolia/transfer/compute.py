@@ -40,6 +40,7 @@ from lumifolia.transfer.types import Transfer
 OFFSET_FRACTION = 1e-4
 INTERPOLATIONS = ("stochastic", "barycentric")
 CHUNK_DIRECTIONS = 1 << 21
+RAW_KEYS = ("raw_cpu", "raw_wall", "raw_input_cpu", "raw_input_wall")  # see _time_raw
 
 
 @dataclass
@@ -196,6 +197,13 @@ def _trace_chunk(ctx: _Context, a: int, b: int, measure_raw: bool = False) -> di
     }
 
 
+def _operator_from_chunks(parts: list[dict], n_vertices: int):
+    """The bounce operator W from the chunks' hit records (in chunk order, so rows stay sorted)."""
+    return bounce.operator(
+        *(np.concatenate([p[k] for p in parts]) for k in ("rows", "cols", "vals")), n_vertices
+    )
+
+
 def _validate(order: int, samples: int, bounces: int, interpolation: str) -> None:
     if not 1 <= int(order) <= 8:
         raise LumifoliaError(f"SH order must be 1..8 (3–6 recommended), got {order}")
@@ -303,6 +311,10 @@ def run_transfer(
     def work(i: int) -> dict:
         a, b = chunks[i]
         res = _trace_chunk(ctx, a, b, measure_raw=i in raw_chunks)
+        # The raw timings belong to this process's run, not to the chunk's saved result.
+        timed = {k: float(res.pop(k)) for k in RAW_KEYS if k in res}
+        if timed:
+            results_raw[i] = (int(res["rays"]), timed)
         if pdir is not None:
             atomic_save_npz(pdir / f"chunk_{i:05d}_{a}_{b}.npz", **res)
         return res
@@ -334,10 +346,6 @@ def run_transfer(
             for fut in finished:
                 i = running.pop(fut)
                 results[i] = fut.result()
-                if "raw_cpu" in results[i]:
-                    r = results[i]
-                    keys = ("raw_cpu", "raw_wall", "raw_input_cpu", "raw_input_wall")
-                    results_raw[i] = (int(r["rays"]), {k: float(r.pop(k)) for k in keys})
                 bar.update(chunks[i][1] - chunks[i][0])
                 nxt = next(it, None)
                 if nxt is not None:
@@ -354,12 +362,7 @@ def run_transfer(
     nhits = int(sum(int(results[i]["hits"]) for i in results))
     inter = np.zeros(shadowed.shape + (3,), np.float32)
     if bounces > 0:
-        w = bounce.operator(
-            np.concatenate([results[i]["rows"] for i in range(len(chunks))]),
-            np.concatenate([results[i]["cols"] for i in range(len(chunks))]),
-            np.concatenate([results[i]["vals"] for i in range(len(chunks))]),
-            nv,
-        )
+        w = _operator_from_chunks([results[i] for i in range(len(chunks))], nv)
         results.clear()
         albedo = np.stack([np.asarray(m.mean_albedo, np.float32) for m in mesh.materials])
         trans = np.stack([np.asarray(m.transmittance, np.float32) for m in mesh.materials])
@@ -416,7 +419,7 @@ def run_transfer(
         raw_rays_per_cpu_second=raw_cpu,
         raw_input_rays_per_second=raw_input,
         raw_input_rays_per_cpu_second=raw_input_cpu,
-        crop=getattr(caster, "crop_stats", None),
+        crop=caster.crop_stats,
     )
 
 
@@ -451,12 +454,7 @@ def bounce_operator(
     parts = [
         _trace_chunk(ctx, a, min(a + cv, mesh.n_vertices)) for a in range(0, mesh.n_vertices, cv)
     ]
-    w = bounce.operator(
-        np.concatenate([p["rows"] for p in parts]),
-        np.concatenate([p["cols"] for p in parts]),
-        np.concatenate([p["vals"] for p in parts]),
-        mesh.n_vertices,
-    )
+    w = _operator_from_chunks(parts, mesh.n_vertices)
     return w, mesh
 
 

@@ -97,6 +97,7 @@ class RayCaster:
         self._has_alpha = False
         # Sub-triangle → original face and barycentric map (None: the scene is the input mesh).
         self._parent: np.ndarray | None = None
+        self.crop_stats: dict | None = None  # alpha_crop.CroppedScene.stats when cropped
         self._plain_scene = None
         scene_pos, scene_faces = pos, fcs
         if face_mask is not None and len(masks) and (np.asarray(face_mask) >= 0).any():
