@@ -94,3 +94,28 @@ def default_cache_dir() -> Path:
     if env:
         return Path(env)
     return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "lumifolia"
+
+
+def load_npz_or_heal(path: str | Path, what: str = "cache entry") -> dict[str, np.ndarray] | None:
+    """Load a cached .npz; an unreadable one is reported, removed and None returned.
+
+    Every stage's cache goes through this so a damaged file (truncated, not a zip, wrong
+    contents) costs one recompute instead of breaking every later run.
+    """
+    import logging
+    import zipfile
+
+    path = Path(path)
+    if not path.exists():
+        return None
+    try:
+        return load_npz(path)
+    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+        logging.getLogger("lumifolia.cache").warning(
+            "%s: unreadable %s (%s): removed, recomputing", path, what, exc
+        )
+        try:
+            path.unlink()
+        except OSError:
+            pass
+        return None

@@ -1,0 +1,93 @@
+"""Resource limits, checked before anything is allocated.
+
+Every size, count and sample number that a user input can make large is compared with a
+limit here *before* memory is allocated or work starts. Each limit has a default that fits
+a laptop and can be raised by an environment variable ``LUMIFOLIA_MAX_<NAME>`` (and, where
+a command has one, by a flag); the error says which limit and how to raise it.
+
+This is the one place limits are defined: stages call ``check_limit``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+from lumifolia.errors import LumifoliaError
+
+
+@dataclass(frozen=True)
+class Limit:
+    name: str  # key, also the environment variable suffix (upper-cased)
+    default: int
+    what: str  # what is counted, for the message
+
+
+_LIMITS: dict[str, Limit] = {}
+
+
+def define(name: str, default: int, what: str) -> Limit:
+    lim = Limit(name, int(default), what)
+    _LIMITS[name] = lim
+    return lim
+
+
+# Defaults: sized for a 2-core, 8–24 GiB machine.
+define("sky_pixels", 8192 * 4096, "pixels of a sky map")
+define("texture_pixels", 8192 * 8192, "pixels of one texture image")
+define("terrain_vertices", 4_000_000, "terrain vertices")
+define("instances", 2_000_000, "plant instances in a scene")
+define("table_rows", 2_000_000, "rows of a plant table")
+define("prt_samples", 16384, "PRT ray directions per vertex")
+define("prt_rays", 2_000_000_000, "PRT rays in one precompute (vertices × samples)")
+define("sh_order", 10, "SH order")
+define("env_directions", 65536, "ray directions per local environment")
+define("render_pixels", 8192 * 8192, "pixels of a rendered image")
+define("blades", 2_000_000, "grass blades of one procedural plant")
+define("triangles", 20_000_000, "triangles of one plant model")
+
+
+class LimitError(LumifoliaError):
+    """A requested size is over a stated limit."""
+
+
+def limits() -> dict[str, Limit]:
+    return dict(_LIMITS)
+
+
+def env_var(name: str) -> str:
+    return f"LUMIFOLIA_MAX_{name.upper()}"
+
+
+def limit(name: str) -> int:
+    """The limit in force: the environment's ``LUMIFOLIA_MAX_<NAME>`` or the default."""
+    lim = _LIMITS[name]
+    raw = os.environ.get(env_var(name))
+    if raw is None or raw == "":
+        return lim.default
+    try:
+        value = float(raw)
+    except ValueError:
+        raise LumifoliaError(f"{env_var(name)}={raw!r} is not a number") from None
+    if not math.isfinite(value) or value < 1:
+        raise LumifoliaError(f"{env_var(name)}={raw!r} must be a finite number ≥ 1")
+    return int(value)
+
+
+def check_limit(name: str, value: float, context: str = "", flag: str | None = None) -> None:
+    """Raise LimitError when ``value`` exceeds the limit ``name``.
+
+    context: what the value belongs to (a file, an option), put first in the message.
+    flag: a command-line flag that raises the limit too, named in the message.
+    """
+    lim = _LIMITS[name]
+    if not math.isfinite(float(value)):
+        raise LimitError(f"{context + ': ' if context else ''}{lim.what} is {value}")
+    cap = limit(name)
+    if value > cap:
+        how = f"set {env_var(name)}" + (f" or pass {flag}" if flag else "")
+        raise LimitError(
+            f"{context + ': ' if context else ''}{int(value):,} {lim.what} is over the limit of "
+            f"{cap:,} ({how} to raise it)"
+        )
