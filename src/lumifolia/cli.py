@@ -25,6 +25,8 @@ COMMAND_MODULES = [
     "lumifolia.plants.commands",
     "lumifolia.transfer.commands",
     "lumifolia.render.commands",
+    "lumifolia.bake.commands",
+    "lumifolia.lod.commands",
     "lumifolia.scene.commands",
     "lumifolia.viewer.commands",
     "lumifolia.reference.commands",
