@@ -80,6 +80,8 @@ class BakedScene:
     terrain_transfer: (V, n²) float32 sky-visibility transfer of the terrain's vertices,
         or None.
     timings: seconds per bake part (for reports), cache_hits: which parts came from cache.
+    report: further numbers for reports (cache files per part, clustering statistics);
+        nothing the renderer needs.
     """
 
     scene: Scene
@@ -89,6 +91,7 @@ class BakedScene:
     terrain_transfer: np.ndarray | None = None
     timings: dict[str, float] = field(default_factory=dict)
     cache_hits: dict[str, bool] = field(default_factory=dict)
+    report: dict = field(default_factory=dict)
 
     def environment(self, species_name: str) -> np.ndarray:
         """(N, n², 3) environments of one species' instances (open sky when none was baked)."""
