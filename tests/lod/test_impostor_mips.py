@@ -6,14 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lumifolia.lod.impostor import (
-    IMPOSTOR_ALPHA_CUTOFF,
-    atlas_mip_levels,
-    bake_impostor,
-    bounding_sphere,
-)
+from lumifolia.lod.impostor import IMPOSTOR_ALPHA_CUTOFF, bounding_sphere
 from lumifolia.lod.renderer import FrameFlags, LodRenderer
 from lumifolia.lod.select import LodSettings
+from lumifolia.render.impostor_capture import bake_impostor
+from lumifolia.render.impostor_textures import atlas_mip_levels
 from lumifolia.scene.types import Camera
 
 from .standins import SHARED, make_tree, scene_with
@@ -29,7 +26,7 @@ def _tile_cov(level: np.ndarray, grid: int) -> np.ndarray:
 
 def test_atlas_levels_keep_each_tiles_alpha_tested_coverage(gl_ctx, tmp_path):
     # A sparse crown (40 leaves a few texels wide), 4×4 views of 64 texels.
-    a = bake_impostor(gl_ctx, make_tree(n_leaves=40), grid=4, frame_px=64, cache_dir=tmp_path)
+    a = bake_impostor(make_tree(n_leaves=40), grid=4, px=64, ctx=gl_ctx, cache_dir=tmp_path)
     keep = atlas_mip_levels(a)
     plain = atlas_mip_levels(a, preserve_coverage=False)
     # Chain stops at 8-texel tiles: 64, 32, 16, 8; all three atlases have the same levels.

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lumifolia.lod.impostor import bake_impostor, frame_bases, hemi_oct_decode, hemi_oct_encode
+from lumifolia.lod.impostor import frame_bases, hemi_oct_decode, hemi_oct_encode
 from lumifolia.lod.renderer import FrameFlags, LodRenderer
 from lumifolia.lod.select import LodSettings
+from lumifolia.render.impostor_capture import bake_impostor
 from lumifolia.scene.types import Camera
 
 from .standins import make_tree, scene_with, sky
@@ -40,7 +41,7 @@ def test_hemi_octahedral_mapping_round_trips():
 
 def test_impostor_bake_covers_the_silhouette_and_is_cached(gl_ctx, tmp_path):
     tree = make_tree()
-    a = bake_impostor(gl_ctx, tree, grid=4, frame_px=64, cache_dir=tmp_path)
+    a = bake_impostor(tree, grid=4, px=64, ctx=gl_ctx, cache_dir=tmp_path)
     assert a.albedo.shape == (256, 256, 4)
     cov = a.coverage()
     # A crown of radius ~1.6 m inside a bounding square of side 2·r ≈ 7.6 m: some, not all.
@@ -55,7 +56,7 @@ def test_impostor_bake_covers_the_silhouette_and_is_cached(gl_ctx, tmp_path):
     blk = (slice(0, 64), slice(0, 64))
     nb, mb = n[blk][mask[blk]], mask[blk]
     assert mb.sum() > 50 and np.mean(nb @ f[0] > -0.05) > 0.97
-    b = bake_impostor(gl_ctx, tree, grid=4, frame_px=64, cache_dir=tmp_path)  # from the cache
+    b = bake_impostor(tree, grid=4, px=64, ctx=gl_ctx, cache_dir=tmp_path)  # from the cache
     assert np.array_equal(a.albedo, b.albedo) and len(list(tmp_path.rglob("*.npz"))) == 1
 
 

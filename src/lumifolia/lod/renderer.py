@@ -29,8 +29,6 @@ from lumifolia.lod.cull import cull_spheres
 from lumifolia.lod.impostor import (
     IMPOSTOR_ALPHA_CUTOFF,
     ImpostorAtlas,
-    atlas_textures,
-    bake_impostor,
     bounding_sphere,
     material_cutoff,
 )
@@ -39,6 +37,8 @@ from lumifolia.lod.levels import mesh_levels
 from lumifolia.lod.select import LodSettings, draw_lists, projected_size_px, select_lod
 from lumifolia.lod.transforms import gl_bytes, look_at, orthographic, perspective
 from lumifolia.plants.model import PlantModel
+from lumifolia.render.impostor_capture import bake_impostor
+from lumifolia.render.impostor_textures import atlas_textures
 from lumifolia.render.mipmaps import mipmapped_texture
 from lumifolia.scene.types import Camera, Scene
 
@@ -244,7 +244,9 @@ class LodRenderer:
             it = tqdm(species, desc="impostors", unit="species", file=None)
         for s in it:
             if id(s.model) not in atlases:
-                atlases[id(s.model)] = bake_impostor(ctx, s.model, impostor_grid, impostor_px)
+                atlases[id(s.model)] = bake_impostor(
+                    s.model, None, impostor_grid, impostor_px, ctx=ctx
+                )
             self.species.append(
                 _SpeciesGPU(ctx, s.name, s.model, atlases[id(s.model)], coverage_mips)
             )
@@ -371,11 +373,11 @@ class LodRenderer:
     def target(self, width: int, height: int) -> moderngl.Framebuffer:
         if self._target is None or self._target[0] != (width, height):
             if self._target is not None:
-                from lumifolia.lod.impostor import _parking_fbo
+                from lumifolia.render.context import park
 
                 # moderngl re-binds ctx.fbo when creating the next framebuffer: a released
                 # one still bound there is GL_INVALID_OPERATION (resizing 192² → 24²)
-                _parking_fbo(self.ctx).use()
+                park(self.ctx)
                 for o in self._target[1:]:
                     o.release()
             color = self.ctx.texture((width, height), 4, dtype="f4")
@@ -790,9 +792,9 @@ class LodRenderer:
         self.ctx.enable(moderngl.DEPTH_TEST)
 
     def release(self) -> None:
-        from lumifolia.lod.impostor import _parking_fbo
+        from lumifolia.render.context import park
 
-        (self.ctx.screen or _parking_fbo(self.ctx)).use()  # never leave a released fbo bound
+        park(self.ctx)  # never leave a released fbo bound
         for v in self._vaos.values():
             v.release()
         for g in self.species:
@@ -805,4 +807,3 @@ class LodRenderer:
         if self._target is not None:
             for o in self._target[1:]:
                 o.release()
-
