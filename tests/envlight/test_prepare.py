@@ -14,13 +14,15 @@ from lumifolia.envlight import prepare_scene_lighting, terrain_transfer
 from lumifolia.envlight.ground import fibonacci_hemisphere
 
 
-def test_prepare_fills_env_sh_and_caches(tmp_path):
+def test_prepare_returns_env_sh_and_caches(tmp_path):
     xz = np.stack(np.meshgrid(np.arange(5) * 3.0, np.arange(4) * 3.0), -1).reshape(-1, 2)
     s = flat_scene(xz, leaf_ball(n_leaves=120))
     r1 = prepare_scene_lighting(
         s, order=4, threshold=0.02, n_dirs=64, cache_dir=tmp_path, progress=False
     )
-    assert s.env_sh["ball"].shape == (20, 16, 3)
+    assert r1.env_sh["ball"].shape == (20, 16, 3)
+    assert s.env_sh is None  # the scene is only read; the bake carries the result
+    assert np.array_equal(r1.env_sh["ball"], r1.reconstructed)
     assert not r1.cached and any(tmp_path.glob("env-*.npz"))
     for key in (
         "instances",

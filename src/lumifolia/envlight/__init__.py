@@ -1,6 +1,7 @@
 """Local environments: what each plant receives from outside itself, clustered and interpolated.
 
-    prepare_scene_lighting(scene, order=5, threshold=0.04) -> LightingResult  (fills scene.env_sh)
+    prepare_scene_lighting(scene, order=5, threshold=0.04) -> LightingResult  (.env_sh, .stats)
+    scene_lighting(scene, order=5, ...) -> (env_sh, stats, cached)  (the bake's part, cached)
     local_environments(scene, order=5) -> {species: (N, n², 3)}  (exact, world frame, cached)
     terrain_transfer(scene, order=5) -> (V, n²)                  (ground sky transfer, cached)
     cluster_environments / interpolate_environments              (Pauly et al. 2002)
@@ -16,8 +17,10 @@ from lumifolia.envlight.prepare import (
     DEFAULT_THRESHOLD,
     LightingResult,
     compute_local_environments,
+    compute_terrain_transfer,
     local_environments,
     prepare_scene_lighting,
+    scene_lighting,
     scene_proxies,
     terrain_transfer,
 )
@@ -28,10 +31,12 @@ __all__ = [
     "LightingResult",
     "cluster_environments",
     "compute_local_environments",
+    "compute_terrain_transfer",
     "interpolate_environments",
     "interpolation_weights",
     "local_environments",
     "prepare_scene_lighting",
+    "scene_lighting",
     "scene_proxies",
     "terrain_transfer",
 ]

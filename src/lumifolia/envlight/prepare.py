@@ -1,9 +1,11 @@
 """The local-environment stage end to end: proxies → per-instance environments (cached) →
-clusters → interpolated environments in ``scene.env_sh``, plus the terrain transfer.
+clusters → interpolated environments (returned, never written into the Scene), plus the
+terrain transfer.
 
 Caches live in ``default_cache_dir()/"envlight"``, named by a content hash of everything
 that changes the result (sky SH and sun, terrain mesh and albedo, instance transforms,
-species geometry and proxy optics, settings), written atomically.
+species geometry and proxy optics, settings), written atomically. Every read goes through
+``lumifolia.cache.load_npz_or_heal``: a damaged file is a warning, removed and recomputed.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lumifolia.cache import Hasher, atomic_save_npz, default_cache_dir, load_npz
+from lumifolia.cache import Hasher, atomic_save_npz, default_cache_dir, load_npz_or_heal
 from lumifolia.envlight.cluster import Clustering, cluster_environments
 from lumifolia.envlight.geometry import OcclusionScene
 from lumifolia.envlight.ground import terrain_transfer_with
@@ -90,9 +92,32 @@ def scene_hash(scene: Scene, proxies: dict[str, CrownProxy], settings: dict) -> 
     return h.hexdigest()
 
 
+def _valid(data: dict, key: str, names: tuple[str, ...], path: Path) -> bool:
+    """Whether a loaded cache file holds ``names`` for input hash ``key``.
+
+    A file that loads but lacks a field (written by other code, or cut short in a way the
+    zip reader did not notice) is damaged too: it is removed like an unreadable one.
+    """
+    if "hash" in data and str(data["hash"]) != key:
+        return False  # a hash-prefix collision: another input's file, left alone
+    if all(n in data for n in ("hash", *names)):
+        return True
+    import logging
+
+    logging.getLogger("lumifolia.cache").warning(
+        "%s: damaged envlight cache entry (missing fields): removed, recomputing", path
+    )
+    path.unlink(missing_ok=True)
+    return False
+
+
 @dataclass
 class LightingResult:
-    """What :func:`prepare_scene_lighting` computed (flat arrays in scene instance order)."""
+    """What :func:`prepare_scene_lighting` computed (flat arrays in scene instance order).
+
+    ``env_sh`` is ``reconstructed`` split per species name (what the renderer reads, through
+    ``BakedScene.env_sh``); the Scene itself is never changed.
+    """
 
     exact: np.ndarray  # (N, n², 3) per-instance environments
     reconstructed: np.ndarray  # (N, n², 3) interpolated from the clusters
@@ -103,6 +128,7 @@ class LightingResult:
     cached: bool
     mode: str
     stats: dict = field(default_factory=dict)
+    env_sh: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def compute_local_environments(
@@ -122,13 +148,9 @@ def compute_local_environments(
     settings = {"order": order, "n_dirs": n_dirs, "mode": mode, "multi_point": multi_point}
     key = scene_hash(scene, proxies, settings)
     path = Path(cache_dir or default_cache_dir() / "envlight") / f"env-{key[:32]}.npz"
-    if use_cache and path.is_file():
-        try:
-            data = load_npz(path)
-            if str(data["hash"]) == key:
-                return data["env"], float(data["seconds"]), True, mode
-        except (OSError, KeyError, ValueError):
-            pass  # a broken cache file is recomputed
+    data = load_npz_or_heal(path, "local-environment cache") if use_cache else None
+    if data is not None and _valid(data, key, ("env", "seconds"), path):
+        return data["env"], float(data["seconds"]), True, mode
     env = local_environments_flat(
         scene, proxies, order, n_dirs, mode, multi_point, progress=progress
     )
@@ -176,7 +198,10 @@ def prepare_scene_lighting(
     feature_weight: float = DEFAULT_FEATURE_WEIGHT,
     high_band_factor: float | None = DEFAULT_HIGH_BAND_FACTOR,
 ) -> LightingResult:
-    """Fill ``scene.env_sh`` with interpolated local environments; return them with statistics."""
+    """Interpolated local environments with statistics (``.env_sh`` per species name).
+
+    The Scene is not changed: the bake puts ``.env_sh`` into ``BakedScene.env_sh``.
+    """
     env, secs_env, cached, mode = compute_local_environments(
         scene, order, n_dirs, mode, cache_dir=cache_dir, progress=progress, use_cache=use_cache
     )
@@ -192,7 +217,6 @@ def prepare_scene_lighting(
     )
     rec = interpolate_environments(cl, pos, k=k, labels=cl.labels)
     secs_cl = time.perf_counter() - t0
-    scene.env_sh = split_by_species(scene, rec)
     n = len(pos)
     per_inst_bytes = n * order * order * 3 * 4
     stats = {
@@ -214,7 +238,68 @@ def prepare_scene_lighting(
         "sh_order": order,
         "directions": n_dirs,
     }
-    return LightingResult(env, rec, cl, pos, secs_env, secs_cl, cached, mode, stats)
+    return LightingResult(
+        env, rec, cl, pos, secs_env, secs_cl, cached, mode, stats, split_by_species(scene, rec)
+    )
+
+
+def scene_lighting(
+    scene: Scene,
+    order: int = 5,
+    threshold: float = DEFAULT_THRESHOLD,
+    n_dirs: int = 128,
+    mode: str = "auto",
+    k: int = 8,
+    cache_dir: Path | None = None,
+    progress: bool = True,
+    use_cache: bool = True,
+) -> tuple[dict[str, np.ndarray], dict, bool]:
+    """The bake's lighting part: (env_sh per species, stats, whether all came from the cache).
+
+    :func:`prepare_scene_lighting` with its clustered, interpolated result cached too (the
+    clustering is seconds on a few thousand plants), keyed by the local environments' inputs
+    and the clustering settings. The Scene is not changed.
+    """
+    mode = choose_mode(scene, mode)
+    settings = {
+        "order": order,
+        "n_dirs": n_dirs,
+        "mode": mode,
+        "what": "interpolated",
+        "threshold": threshold,
+        "k": k,
+        "criterion": DEFAULT_CRITERION,
+        "feature_weight": DEFAULT_FEATURE_WEIGHT,
+        "high_band_factor": DEFAULT_HIGH_BAND_FACTOR,
+    }
+    key = scene_hash(scene, scene_proxies(scene), settings)
+    path = Path(cache_dir or default_cache_dir() / "envlight") / f"lighting-{key[:32]}.npz"
+    data = load_npz_or_heal(path, "interpolated-lighting cache") if use_cache else None
+    if data is not None and _valid(data, key, ("env", "stats"), path):
+        import json
+
+        return split_by_species(scene, data["env"]), json.loads(str(data["stats"])), True
+    r = prepare_scene_lighting(
+        scene,
+        order,
+        threshold,
+        n_dirs,
+        mode,
+        k=k,
+        cache_dir=cache_dir,
+        progress=progress,
+        use_cache=use_cache,
+    )
+    if use_cache:
+        import json
+
+        atomic_save_npz(
+            path,
+            env=r.reconstructed.astype(np.float32),
+            stats=np.array(json.dumps(r.stats, default=float)),
+            hash=np.array(key),
+        )
+    return split_by_species(scene, r.reconstructed.astype(np.float32)), r.stats, False
 
 
 def terrain_transfer(
@@ -225,28 +310,37 @@ def terrain_transfer(
     use_cache: bool = True,
 ) -> np.ndarray:
     """Per terrain vertex SH transfer (V, n²) of the sky occluded by plants and terrain (cached)."""
+    return compute_terrain_transfer(scene, order, n_dirs, cache_dir, use_cache)[0]
+
+
+def compute_terrain_transfer(
+    scene: Scene,
+    order: int = 5,
+    n_dirs: int = 64,
+    cache_dir: Path | None = None,
+    use_cache: bool = True,
+) -> tuple[np.ndarray, bool]:
+    """:func:`terrain_transfer` and whether it came from the cache."""
     if scene.terrain is None:
-        return np.zeros((0, order * order), np.float32)
+        return np.zeros((0, order * order), np.float32), False
     proxies = scene_proxies(scene)
     key = scene_hash(
-        scene, proxies, {
+        scene,
+        proxies,
+        {
             "order": order,
             "n_dirs": n_dirs,
             "mode": "proxy",
             "what": "terrain",
             "terrain_version": TERRAIN_VERSION,
-        }
+        },
     )
     path = Path(cache_dir or default_cache_dir() / "envlight") / f"terrain-{key[:32]}.npz"
-    if use_cache and path.is_file():
-        try:
-            data = load_npz(path)
-            if str(data["hash"]) == key:
-                return data["transfer"]
-        except (OSError, KeyError, ValueError):
-            pass
+    data = load_npz_or_heal(path, "terrain-transfer cache") if use_cache else None
+    if data is not None and _valid(data, key, ("transfer",), path):
+        return data["transfer"], True
     occ = OcclusionScene(scene, proxies, "proxy")
     tv = terrain_transfer_with(occ, scene, order, n_dirs)
     if use_cache:
         atomic_save_npz(path, transfer=tv, hash=np.array(key))
-    return tv
+    return tv, False

@@ -1,0 +1,83 @@
+"""The bake's parts, one function each: compute (or load from the owning stage's cache) one
+thing and say whether it came from the cache. See :mod:`lumifolia.bake.run` for the order.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from lumifolia.baked import BakeSettings
+from lumifolia.envlight.prepare import compute_terrain_transfer, scene_lighting
+from lumifolia.lod.levels import mesh_levels
+from lumifolia.plants.model import PlantModel
+from lumifolia.scene.types import Scene
+from lumifolia.transfer.compute import run_transfer
+from lumifolia.transfer.types import Transfer
+
+# Ray directions per terrain vertex and per local environment: the envlight stage's own
+# defaults (docs/scenes.md measures them), not separate bake settings.
+TERRAIN_DIRECTIONS = 64
+ENV_DIRECTIONS = 128
+
+
+def bake_levels(model: PlantModel) -> list[PlantModel]:
+    """The level chain's meshes (level 0 = the model itself)."""
+    return mesh_levels(model)
+
+
+def bake_transfer(
+    level: PlantModel, settings: BakeSettings, cache_dir: Path, progress: bool
+) -> tuple[Transfer, bool, Path]:
+    """PRT for one level mesh: (transfer, from cache, cache file)."""
+    run = run_transfer(
+        level,
+        order=settings.sh_order,
+        samples=settings.prt_samples,
+        bounces=settings.prt_bounces,
+        cache_dir=cache_dir,
+        progress=progress,
+    )
+    return run.transfer, bool(run.cached), Path(run.cache_path)
+
+
+def bake_terrain(scene: Scene, settings: BakeSettings, cache_dir: Path) -> tuple[np.ndarray, bool]:
+    """The terrain's (V, n²) transfer and whether it came from the cache."""
+    tv, cached = compute_terrain_transfer(
+        scene, settings.sh_order, TERRAIN_DIRECTIONS, cache_dir=cache_dir
+    )
+    return np.asarray(tv, np.float32), cached
+
+
+def bake_lighting(
+    scene: Scene, settings: BakeSettings, cache_dir: Path, progress: bool
+) -> tuple[dict[str, np.ndarray], dict, bool]:
+    """Interpolated local environments per species, the clustering's numbers, from cache."""
+    env, stats, cached = scene_lighting(
+        scene, settings.sh_order, n_dirs=ENV_DIRECTIONS, cache_dir=cache_dir, progress=progress
+    )
+    return {k: np.asarray(v, np.float32) for k, v in env.items()}, stats, cached
+
+
+def bake_impostor_part(
+    model: PlantModel, transfer: Transfer | None, settings: BakeSettings, root: Path, ctx=None
+):
+    """The impostor atlas of one model: (atlas, from cache, cache file).
+
+    The renderer's capture (``render.impostor_capture``; the bake's only GL use) with the
+    level-0 transfer, so the atlas carries baked transfer per texel; it caches under
+    <root>/impostors by a content hash of model, settings and transfer.
+    """
+    from lumifolia.lod.impostor import TRANSFER_ORDER, impostor_hash
+    from lumifolia.render.impostor_capture import bake_impostor
+
+    if transfer is not None and transfer.order < TRANSFER_ORDER:
+        transfer = None  # too low an order to carry: the atlas is lit without it
+    grid, px = settings.impostor_grid, settings.impostor_px
+    path = root / "impostors" / f"{impostor_hash(model, grid, px, transfer)[:24]}.npz"
+    before = path.stat().st_mtime_ns if path.is_file() else None
+    atlas = bake_impostor(model, transfer, grid, px, ctx=ctx, cache_dir=root)
+    # the capture says nothing about its cache: the file it left unchanged was a hit
+    cached = before is not None and path.is_file() and path.stat().st_mtime_ns == before
+    return atlas, cached, path
