@@ -7,15 +7,19 @@ renamed into place, so an interrupted run never leaves a half-written file.
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from lumifolia.errors import EnvironmentFault, describe_os_error
 
 
 @contextlib.contextmanager
@@ -24,9 +28,13 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
 
     ``suffix`` defaults to the final suffix of ``path`` so that writers which pick a
     format from the extension (imageio, OpenCV, numpy) still see the right one.
+    The file's data is fsynced before the rename and the folder after it, so a power cut
+    leaves either the old file or the complete new one, never an empty or partial one.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    if path.is_dir():
+        raise EnvironmentFault(path, "is a folder, not a file")
     suffix = path.suffix if suffix is None else suffix
     fd, tmp_name = tempfile.mkstemp(
         prefix=f".{path.stem}.", suffix=".tmp" + suffix, dir=path.parent
@@ -39,10 +47,77 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
+        _fsync_file(tmp)
         os.replace(tmp, path)
+        _fsync_dir(path.parent)
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def _fsync_file(path: Path) -> None:
+    """Flush a written file's data to the disk (writers like OpenCV close without fsync)."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_dir(folder: Path) -> None:
+    """Make a rename durable. Some file systems cannot fsync a folder (EINVAL): that is fine."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError as exc:
+        if exc.errno not in (errno.EINVAL, errno.ENOTSUP, errno.EBADF):
+            raise
+    finally:
+        os.close(fd)
+
+
+def ensure_writable_dir(path: str | Path, what: str = "output folder", need_bytes: int = 0) -> Path:
+    """Create ``path`` if needed and prove it can be written; call it before long work starts.
+
+    Raises EnvironmentFault (a LumifoliaError, one line naming ``what``, the path and the cause)
+    when the path is a file, the folder is read-only or not permitted, or the disk is full:
+    a probe file is written, fsynced and removed, and ``need_bytes`` (an estimate of what the
+    work will write) is compared with the free space.
+    """
+    path = Path(path)
+    for parent in (path, *path.parents):
+        if parent.exists():
+            if not parent.is_dir():
+                raise EnvironmentFault(
+                    path, f"{what} cannot be created: {parent} is a file, not a folder"
+                )
+            break
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".lumifolia-probe.", suffix=".tmp", dir=path)
+        try:
+            os.write(fd, b"\0" * 4096)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+            os.unlink(probe)
+    except OSError as exc:
+        cause = (
+            describe_os_error(exc).split(": ", 1)[-1] if exc.filename else describe_os_error(exc)
+        )
+        raise EnvironmentFault(path, f"{what} is not writable: {cause}") from None
+    if need_bytes > 0:
+        free = shutil.disk_usage(path).free
+        if free < need_bytes:
+            raise EnvironmentFault(
+                path,
+                f"{what} has {free / 2**20:,.0f} MiB free, the work needs about "
+                f"{need_bytes / 2**20:,.0f} MiB (the disk is nearly full)",
+            )
+    return path
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
@@ -103,16 +178,36 @@ def load_npz_or_heal(path: str | Path, what: str = "cache entry") -> dict[str, n
     contents) costs one recompute instead of breaking every later run.
     """
     import logging
+    import struct
     import zipfile
+    import zlib
 
     path = Path(path)
     if not path.exists():
         return None
     try:
         return load_npz(path)
-    except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+    except PermissionError as exc:
+        # not damage: the user's environment refuses reading; removing would not help
+        raise EnvironmentFault(path, f"cannot read {what}: {describe_os_error(exc)}") from None
+    except (
+        OSError,
+        EOFError,
+        ValueError,
+        KeyError,
+        IndexError,
+        TypeError,
+        AttributeError,
+        RuntimeError,
+        UnicodeDecodeError,
+        MemoryError,  # a damaged header can claim a huge array
+        zipfile.BadZipFile,
+        zipfile.LargeZipFile,
+        zlib.error,
+        struct.error,
+    ) as exc:
         logging.getLogger("lumifolia.cache").warning(
-            "%s: unreadable %s (%s): removed, recomputing", path, what, exc
+            "%s: unreadable %s (%s: %s): removed, recomputing", path, what, type(exc).__name__, exc
         )
         try:
             path.unlink()

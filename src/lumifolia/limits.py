@@ -46,6 +46,7 @@ define("env_directions", 65536, "ray directions per local environment")
 define("render_pixels", 8192 * 8192, "pixels of a rendered image")
 define("blades", 2_000_000, "grass blades of one procedural plant")
 define("triangles", 20_000_000, "triangles of one plant model")
+define("memory_mb", 16384, "MiB of memory one stage may plan to use")
 
 
 class LimitError(LumifoliaError):
@@ -90,4 +91,66 @@ def check_limit(name: str, value: float, context: str = "", flag: str | None = N
         raise LimitError(
             f"{context + ': ' if context else ''}{int(value):,} {lim.what} is over the limit of "
             f"{cap:,} ({how} to raise it)"
+        )
+
+
+def available_memory_bytes() -> int | None:
+    """Memory this process can still get: MemAvailable, capped by RLIMIT_AS headroom.
+
+    /proc/meminfo and the rlimit are read directly (no psutil dependency for two numbers);
+    None where neither is known (non-Linux without sysconf).
+    """
+    avail: int | None = None
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    avail = int(line.split()[1]) * 1024
+                    break
+    except (OSError, ValueError):
+        try:
+            avail = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (OSError, ValueError, AttributeError):
+            avail = None
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft != resource.RLIM_INFINITY:
+            used = 0
+            try:
+                with open("/proc/self/statm") as f:
+                    used = int(f.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+            except (OSError, ValueError):
+                pass
+            headroom = max(soft - used, 0)
+            avail = headroom if avail is None else min(avail, headroom)
+    except (ImportError, OSError, ValueError):
+        pass
+    return avail
+
+
+def check_memory(bytes_needed: float, what: str, flag: str | None = None) -> None:
+    """Refuse, before allocating, work whose up-front estimate cannot fit.
+
+    Compares ``bytes_needed`` (the stage's own estimate of its peak) with the ``memory_mb``
+    limit and with the memory available now. ``what`` names the work (and the input that
+    made it big), e.g. ``"render 8192×8192 (--width/--height)"``.
+    """
+    need = float(bytes_needed)
+    if not math.isfinite(need) or need < 0:
+        raise LimitError(f"{what}: memory estimate is {bytes_needed}")
+    mib = need / 2**20
+    cap = limit("memory_mb")
+    if mib > cap:
+        how = f"set {env_var('memory_mb')}" + (f" or pass {flag}" if flag else "")
+        raise LimitError(
+            f"{what}: needs about {mib:,.0f} MiB of memory, over the limit of {cap:,} MiB "
+            f"({how} to raise it)"
+        )
+    avail = available_memory_bytes()
+    if avail is not None and need > avail:
+        raise LimitError(
+            f"{what}: needs about {mib:,.0f} MiB of memory but only {avail / 2**20:,.0f} MiB "
+            "is available (close other programs or make the input smaller)"
         )
