@@ -34,10 +34,16 @@ def test_solar_position_at_solstice_noon():
         solar_position("2024-06-21T12:00Z", 95.0, 8.7)
 
 
-def test_high_sun_magnitudes_and_energy():
+@pytest.mark.parametrize("model", ["hosek", "preetham"])
+def test_high_sun_magnitudes_and_energy(model):
     info = {}
     img = physical_sky(
-        sun_elevation_deg=60.0, sun_azimuth_deg=150.0, turbidity=2.5, width=W, details=info
+        sun_elevation_deg=60.0,
+        sun_azimuth_deg=150.0,
+        turbidity=2.5,
+        width=W,
+        details=info,
+        model=model,
     )
     assert img.shape == (W // 2, W, 3) and img.dtype == np.float32
     assert np.isfinite(img).all() and img.min() >= 0
@@ -48,7 +54,12 @@ def test_high_sun_magnitudes_and_energy():
     )
     # the sun disk in the map holds exactly the DNI (plane facing the sun), the sky exactly the DHI
     sky_only = physical_sky(
-        sun_elevation_deg=60.0, sun_azimuth_deg=150.0, turbidity=2.5, width=W, include_sun=False
+        sun_elevation_deg=60.0,
+        sun_azimuth_deg=150.0,
+        turbidity=2.5,
+        width=W,
+        include_sun=False,
+        model=model,
     )
     s = info["sun_direction"]
     e_disk = irradiance_on_planes(img, s) - irradiance_on_planes(sky_only, s)
@@ -67,7 +78,12 @@ def test_high_sun_magnitudes_and_energy():
 
 def test_preetham_shape_and_colour():
     img = physical_sky(
-        sun_elevation_deg=45.0, sun_azimuth_deg=90.0, turbidity=3.0, width=W, include_sun=False
+        sun_elevation_deg=45.0,
+        sun_azimuth_deg=90.0,
+        turbidity=3.0,
+        width=W,
+        include_sun=False,
+        model="preetham",
     )
     dirs = mapping.pixel_directions(W, W // 2)
     s = mapping.direction_from_azimuth_elevation(np.radians(90.0), np.radians(45.0))
@@ -81,10 +97,16 @@ def test_preetham_shape_and_colour():
     assert zen[2] > zen[1] > zen[0]
 
 
-def test_low_sun_is_weaker_and_redder_and_turbidity_dims_the_sun():
+@pytest.mark.parametrize(
+    "model, hazy_dni, hazy_dhi",
+    # measured: Hosek–Wilkie's sun loses 12.5 % from T = 2 to 6 at 45° (Bird with Preetham's
+    # β(T): 34.5 %), its sky gains 85 % (Preetham + Bird: 131 %)
+    [("hosek", 0.9, 1.6), ("preetham", 0.75, 2.0)],
+)
+def test_low_sun_is_weaker_and_redder_and_turbidity_dims_the_sun(model, hazy_dni, hazy_dhi):
     def sun_of(el, t):
         info = {}
-        physical_sky(sun_elevation_deg=el, turbidity=t, width=64, details=info)
+        physical_sky(sun_elevation_deg=el, turbidity=t, width=64, details=info, model=model)
         return info
 
     high, low = sun_of(60.0, 3.0), sun_of(8.0, 3.0)
@@ -93,7 +115,7 @@ def test_low_sun_is_weaker_and_redder_and_turbidity_dims_the_sun():
     r_low = low["sun_irradiance"][0] / low["sun_irradiance"][2]
     assert r_low > 1.5 * r_high > 1.5
     clear, hazy = sun_of(45.0, 2.0), sun_of(45.0, 6.0)
-    assert hazy["dni"] < 0.85 * clear["dni"] and hazy["dhi"] > 1.3 * clear["dhi"]
+    assert hazy["dni"] < hazy_dni * clear["dni"] and hazy["dhi"] > hazy_dhi * clear["dhi"]
 
 
 def test_extract_sun_recovers_the_analytic_sun():
@@ -114,11 +136,12 @@ def test_extract_sun_recovers_the_analytic_sun():
     assert abs(info["elevation_deg"] - 58.93) < 0.1  # pvlib SPA for that place and time
 
 
-def test_physical_skylight_is_exact():
+@pytest.mark.parametrize("model", ["hosek", "preetham"])
+def test_physical_skylight_is_exact(model):
     """Residual + analytic sun = the map with its rasterised disk. The disk's pixels put its
     centroid
     within 0.012° of the sun at 1024 px (0.1° at 512), hence 2e-3 rather than round-off."""
-    kw = dict(sun_elevation_deg=35.0, sun_azimuth_deg=200.0, turbidity=3.0, width=1024)
+    kw = dict(sun_elevation_deg=35.0, sun_azimuth_deg=200.0, turbidity=3.0, width=1024, model=model)
     full = physical_sky(**kw)
     sl = physical_skylight(sh_order=4, **kw)
     assert sl.sh.shape == (16, 3) and sl.sh_order == 4
@@ -141,12 +164,24 @@ def test_black_ground_option():
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(sun_elevation_deg=-5.0), "below the horizon"),
+        (dict(sun_elevation_deg=-5.0, model="preetham"), "below the horizon"),
         (dict(sun_elevation_deg=30.0, turbidity=20.0), "turbidity"),
+        (dict(sun_elevation_deg=30.0, turbidity=1.2, model="preetham"), "Preetham"),
+        (dict(sun_elevation_deg=30.0, turbidity=float("nan")), "turbidity"),
+        (dict(sun_elevation_deg=30.0, turbidity=0.5), "Hosek"),
+        (dict(sun_elevation_deg=30.0, model="nishita"), "sky model"),
+        (dict(sun_elevation_deg=float("nan")), "elevation"),
+        (dict(sun_elevation_deg=95.0), "elevation"),
+        (dict(sun_direction=[0.0, 0.0, 0.0]), "sun direction"),
+        (dict(sun_elevation_deg=30.0, width=0), "even number"),
+        (dict(sun_elevation_deg=30.0, width=100_000), "over the limit"),
         (dict(sun_elevation_deg=30.0, width=101), "even number"),
         (dict(sun_elevation_deg=30.0, ground_albedo=1.5), "albedo"),
         (dict(), "needs a sun direction"),
-        (dict(when="2024-12-21T23:00Z", latitude=49.4, longitude=8.7), "below the horizon"),
+        (
+            dict(when="2024-12-21T23:00Z", latitude=49.4, longitude=8.7, model="preetham"),
+            "below the horizon",
+        ),
     ],
 )
 def test_bad_requests(kwargs, match):

@@ -1,24 +1,32 @@
 """A physical clear sky for a sun direction or a place and time, so a scene needs no sky file.
 
-- Sky radiance distribution and colour: Preetham, Shirley & Smits 1999, "A Practical
-  Analytic Model for Daylight" (Perez formula for Y, x, y with turbidity T; zenith
-  luminance and chromaticity fits), xyY → XYZ → linear Rec.709.
-- Absolute scale: pvlib's Bird clear-sky model (a maintained implementation of Bird &
-  Hulstrom 1981) for the same sun zenith and an aerosol optical depth from T (Preetham's
-  Ångström β = 0.04608 T − 0.04586, α = 1.3). The sky map is scaled so its horizontal
-  irradiance equals Bird's diffuse horizontal irradiance (DHI); the sun's irradiance on a
-  plane facing it equals Bird's direct normal irradiance (DNI).
-- Sun colour: Rayleigh and aerosol transmittance along the air mass at 610/550/465 nm
-  (Preetham's appendix), white outside the atmosphere; then scaled so its luminance
-  channel equals the DNI. So a high sun is ≈ 900 W/m² and white-yellow, a low sun
-  weaker and orange.
+Two models, chosen by ``model=``:
+
+- ``"hosek"`` (default): Hosek & Wilkie 2012/2013 sky and sun radiance, evaluated through
+  Mitsuba 3's ``sunsky`` emitter (sky/hosek.py: frames, units). Sky shape, colour *and*
+  magnitude come from the model; so does the sun (limb-darkened disk, integrated to an
+  irradiance). With the sun below the horizon: twilight (sky/twilight.py), no sun, the
+  horizon-sun sky dimmed by the published clear-sky fall-off and blue-shifted, down to −6°;
+  below −6° the fall-off continues to a night-dark sky (not an error).
+- ``"preetham"``: Preetham, Shirley & Smits 1999, "A Practical Analytic Model for Daylight"
+  (Perez formula for Y, x, y with turbidity T; zenith luminance and chromaticity fits),
+  xyY → XYZ → linear Rec.709, scaled to pvlib's Bird clear-sky model (Bird & Hulstrom
+  1981) for the same sun zenith and an aerosol optical depth from T (Preetham's
+  Ångström β = 0.04608 T − 0.04586, α = 1.3): the sky's horizontal irradiance equals
+  Bird's DHI, the sun's irradiance on a plane facing it Bird's DNI. Sun colour: Rayleigh
+  and aerosol transmittance along the air mass at 610/550/465 nm (Preetham's appendix).
+  Daylight only (a sun below the horizon is an error: Bird's DHI is 0 there).
+
+Common to both:
 - Sun disk: a uniform disk of angular radius 0.2666°, rasterised with 8×8 sub-pixel
-  coverage and normalised so the map's sun holds exactly the DNI.
+  coverage and normalised so the map's sun holds exactly the sun's irradiance.
 - Ground (below the horizon): a uniform Lambertian ground of albedo ``ground_albedo``
-  (default 0.2) lit by the sun and the sky, radiance albedo·GHI/π; 0 gives black.
+  (default 0.2) lit by the sun and the sky, radiance albedo·GHI/π; 0 gives black. The
+  same albedo is Hosek–Wilkie's ground albedo.
 
 Units: W/m²/sr-like broadband linear RGB whose luminance channel carries W/m² (so the
-sun is "1000 W/m²-class"); real Poly Haven skies have arbitrary units, the renderer's
+sun is "1000 W/m²-class"); Hosek–Wilkie's photometric output is put on that scale by one
+constant (sky/hosek.py). Real Poly Haven skies have arbitrary units, the renderer's
 exposure takes care of either. Solar position comes from pvlib (NREL SPA).
 """
 
@@ -189,6 +197,59 @@ def _sun_coverage(
     return near[keep], cover[keep]
 
 
+MODELS = ("hosek", "preetham")
+
+
+def _resolve_sun(
+    sun_direction,
+    when,
+    latitude,
+    longitude,
+    sun_elevation_deg,
+    sun_azimuth_deg,
+    altitude,
+    info: dict,
+) -> np.ndarray:
+    if sun_direction is not None:
+        sun = np.asarray(sun_direction, dtype=np.float64)
+        n = float(np.linalg.norm(sun)) if sun.shape == (3,) else 0.0
+        if not np.isfinite(n) or n == 0.0:
+            raise LumifoliaError(
+                f"sun direction {sun_direction!r}: must be a finite non-zero 3-vector"
+            )
+        return sun / n
+    if sun_elevation_deg is not None:
+        az = 0.0 if sun_azimuth_deg is None else float(sun_azimuth_deg)
+        el = float(sun_elevation_deg)
+        if not (np.isfinite(az) and np.isfinite(el)) or not -90.0 <= el <= 90.0:
+            raise LumifoliaError(
+                f"sun elevation {sun_elevation_deg}, azimuth {sun_azimuth_deg}: elevation must be "
+                "within [-90, 90] degrees and both finite"
+            )
+        return mapping.direction_from_azimuth_elevation(np.radians(az), np.radians(el))
+    if when is not None and latitude is not None and longitude is not None:
+        az, el = solar_position(when, latitude, longitude, altitude)
+        info.update(time=str(when), latitude=latitude, longitude=longitude)
+        return mapping.direction_from_azimuth_elevation(np.radians(az), np.radians(el))
+    raise LumifoliaError(
+        "physical sky needs a sun direction, a sun elevation, or time + latitude + longitude"
+    )
+
+
+def _preetham_sky_and_sun(
+    dirs_up, sun, el, turbidity, pressure, ground_albedo, up_w, half, height, width
+):
+    """Old model: Preetham distribution and colour scaled to Bird's DHI; sun from Bird's DNI."""
+    bird = _bird(90.0 - el, turbidity, pressure, ground_albedo)
+    sky = np.zeros((height, width, 3))
+    sky[:half] = _xyY_to_rgb(preetham_xyY(dirs_up, sun, turbidity))
+    e_sky_y = float(((sky * up_w).reshape(-1, 3) @ LUMINANCE_REC709).sum())
+    sky *= bird["dhi"] / max(e_sky_y, 1e-30)
+    colour = _sun_colour(bird["airmass"], bird["beta"])
+    e_sun = colour * bird["dni"] / float(LUMINANCE_REC709 @ colour)
+    return sky, e_sun, bird
+
+
 def physical_sky(
     sun_direction: np.ndarray | None = None,
     *,
@@ -204,83 +265,114 @@ def physical_sky(
     include_sun: bool = True,
     altitude: float = 0.0,
     details: dict | None = None,
+    model: str = "hosek",
 ) -> np.ndarray:
     """An equirect (width/2, width, 3) float32 clear sky with its sun.
 
     Give the sun as a direction (unit vector towards it), as elevation/azimuth in degrees
     (azimuth from north towards east), or as ``when`` + ``latitude`` + ``longitude``.
-    ``details`` (a dict) receives the sun's direction, irradiance, elevation, and Bird's numbers.
+    ``model``: "hosek" (Hosek–Wilkie through Mitsuba's sunsky, default; sky and sun from
+    the model, twilight down to −6° and a night-dark sky below, see sky/twilight.py) or
+    "preetham" (Preetham + Bird, sun above the horizon only).
+    ``details`` (a dict) receives the sun's direction, irradiance, elevation, the regime
+    ("day" / "twilight" / "night") and the model's and Bird's irradiances.
     """
-    if width < 8 or width % 2:
+    from lumifolia.sky import hosek, twilight
+
+    if model not in MODELS:
+        raise LumifoliaError(f"sky model {model!r}: must be one of {', '.join(MODELS)}")
+    if (
+        isinstance(width, bool)
+        or not isinstance(width, (int, np.integer))
+        or width < 8
+        or width % 2
+    ):
         raise LumifoliaError(f"sky width {width}: must be an even number ≥ 8")
-    lo, hi = TURBIDITY_RANGE
-    if not lo <= turbidity <= hi:
-        raise LumifoliaError(f"turbidity {turbidity}: Preetham's model holds for {lo} ≤ T ≤ {hi}")
-    if not 0.0 <= ground_albedo <= 1.0:
-        raise LumifoliaError(f"ground albedo {ground_albedo}: must be within [0, 1]")
-    info: dict = {}
-    if sun_direction is not None:
-        sun = np.asarray(sun_direction, dtype=np.float64)
-        sun = sun / np.linalg.norm(sun)
-    elif sun_elevation_deg is not None:
-        sun = mapping.direction_from_azimuth_elevation(
-            np.radians(sun_azimuth_deg or 0.0), np.radians(sun_elevation_deg)
-        )
-    elif when is not None and latitude is not None and longitude is not None:
-        az, el = solar_position(when, latitude, longitude, altitude)
-        info.update(time=str(when), latitude=latitude, longitude=longitude)
-        sun = mapping.direction_from_azimuth_elevation(np.radians(az), np.radians(el))
+    from lumifolia.limits import check_limit
+
+    check_limit("sky_pixels", int(width) * int(width) // 2, f"physical sky of width {width}")
+    t = float(turbidity)
+    if model == "preetham":
+        lo, hi = TURBIDITY_RANGE
+        if not lo <= t <= hi:
+            raise LumifoliaError(
+                f"turbidity {turbidity}: Preetham's model holds for {lo} ≤ T ≤ {hi}"
+            )
     else:
-        raise LumifoliaError(
-            "physical sky needs a sun direction, a sun elevation, or time + latitude + longitude"
-        )
+        hosek.check_turbidity(t)
+    if not 0.0 <= float(ground_albedo) <= 1.0:
+        raise LumifoliaError(f"ground albedo {ground_albedo}: must be within [0, 1]")
+    if not 0.0 < float(sun_radius_deg) < 5.0:
+        raise LumifoliaError(f"sun radius {sun_radius_deg}°: must be within (0, 5) degrees")
+    info: dict = {}
+    sun = _resolve_sun(
+        sun_direction,
+        when,
+        latitude,
+        longitude,
+        sun_elevation_deg,
+        sun_azimuth_deg,
+        altitude,
+        info,
+    )
     az, el = (float(np.degrees(a)) for a in mapping.azimuth_elevation(sun))
-    if el <= 0.0:
+    regime = twilight.regime(el)
+    if model == "preetham" and el <= 0.0:
         raise LumifoliaError(
             f"the sun is below the horizon (elevation {el:.2f}°); "
-            "the clear-sky model needs daylight"
+            "Preetham's clear-sky model needs daylight (model='hosek' handles twilight)"
         )
     height = width // 2
     dirs, omega = pixel_geometry(width, height)
     pressure = 101325.0 * np.exp(-altitude / 8434.5)
-    bird = _bird(90.0 - el, turbidity, pressure, ground_albedo)
-
-    # Sky: Preetham distribution and colour, scaled to Bird's diffuse horizontal irradiance.
     half = height // 2  # rows above the horizon (pixel centres with y > 0)
-    sky = np.zeros((height, width, 3))
-    sky[:half] = _xyY_to_rgb(preetham_xyY(dirs[:half], sun, turbidity))
     up_w = (np.maximum(dirs[..., 1], 0.0) * omega)[..., None]
-    e_sky_y = float(((sky * up_w).reshape(-1, 3) @ LUMINANCE_REC709).sum())
-    sky *= bird["dhi"] / max(e_sky_y, 1e-30)
 
-    # Sun: colour from the transmittance, luminance = DNI.
-    colour = _sun_colour(bird["airmass"], bird["beta"])
-    e_sun = colour * bird["dni"] / float(LUMINANCE_REC709 @ colour)
+    bird = None
+    if model == "preetham":
+        sky, e_sun, bird = _preetham_sky_and_sun(
+            dirs[:half], sun, el, t, pressure, ground_albedo, up_w, half, height, width
+        )
+    else:
+        sky = np.zeros((height, width, 3))
+        sky[:half] = hosek.sky_radiance(dirs[:half], sun, t, ground_albedo)
+        if regime == "day":
+            e_sun = hosek.sun_irradiance(sun, t, ground_albedo, sun_radius_deg)
+            bird = _bird(90.0 - el, t, pressure, ground_albedo)
+        else:  # twilight and night: the horizon-sun sky, dimmed and tinted; no sun
+            sky[:half] *= twilight.brightness(el) * twilight.tint(el)
+            e_sun = np.zeros(3)
     radius = np.radians(sun_radius_deg)
 
     # Ground: Lambertian, lit by sun and sky.
     e_sky_rgb = (sky * up_w).reshape(-1, 3).sum(axis=0)
-    e_horizontal = e_sky_rgb + e_sun * np.sin(np.radians(el))
+    e_horizontal = e_sky_rgb + e_sun * max(np.sin(np.radians(el)), 0.0)
     sky[half:] = ground_albedo * e_horizontal / np.pi
 
-    if include_sun and bird["dni"] > 0:
+    dni = float(LUMINANCE_REC709 @ e_sun)
+    if include_sun and dni > 0:
         near, cover = _sun_coverage(dirs, width, height, sun, radius)
         w_near = omega.ravel()[near // width] * np.maximum(dirs.reshape(-1, 3)[near] @ sun, 0.0)
         norm = float((cover * w_near).sum())
         flat = sky.reshape(-1, 3)
         flat[near] += cover[:, None] * e_sun[None, :] / max(norm, 1e-30)
+    dhi = float(LUMINANCE_REC709 @ e_sky_rgb)
     info.update(
+        model=model,
+        regime=regime,
         sun_direction=sun,
         elevation_deg=el,
         azimuth_deg=az,
-        turbidity=turbidity,
+        turbidity=t,
         sun_irradiance=e_sun,
         sun_angular_radius_deg=sun_radius_deg,
         sun_radiance=e_sun / (2.0 * np.pi * (1.0 - np.cos(radius))),
-        dni=bird["dni"],
-        dhi=bird["dhi"],
-        ghi=bird["ghi"],
-        airmass=bird["airmass"],
+        dni=dni,
+        dhi=dhi,
+        ghi=dhi + dni * max(np.sin(np.radians(el)), 0.0),
+        airmass=bird["airmass"] if bird else None,
+        bird_dni=bird["dni"] if bird else None,
+        bird_dhi=bird["dhi"] if bird else None,
         ground_albedo=ground_albedo,
     )
     if details is not None:
