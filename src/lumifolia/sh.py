@@ -4,7 +4,7 @@ Convention (DESIGN.md): real SH, orthonormal on the unit sphere, coefficient
 index ``l*(l+1)+m``; "order n" means bands 0..n-1, i.e. n² coefficients.
 
 The SH pole is the world up axis (+y) and the azimuth is the equirectangular
-one (:mod:`lumifolia.sky.mapping`): cos θ = y, φ = atan2(x, -z). With that
+one (:mod:`lumifolia.equirect`): cos θ = y, φ = atan2(x, -z). With that
 choice a latitude-longitude map separates into rows (Legendre part) and
 columns (Fourier part), so projecting a 1024×512 sky costs a few matrix products.
 
@@ -25,7 +25,7 @@ from math import factorial, pi, sqrt
 
 import numpy as np
 
-from lumifolia.sky import mapping
+from lumifolia import equirect as mapping
 
 
 def n_coeffs(order: int) -> int:

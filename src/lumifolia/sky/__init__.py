@@ -54,7 +54,7 @@ def skylight_from_image(
 
     ``meta`` holds what the sun search found (``meta["sun_search"]``).
     """
-    from lumifolia import sh  # lazy: lumifolia.sh imports this package for the mapping
+    from lumifolia import sh
 
     if int(sh_order) < 1:
         raise ValueError(f"sh_order must be ≥ 1, got {sh_order}")

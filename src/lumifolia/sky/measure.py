@@ -10,7 +10,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from lumifolia.sky import mapping
+from lumifolia import equirect as mapping
 
 LUMINANCE_REC709 = np.array([0.2126, 0.7152, 0.0722])
 

@@ -71,7 +71,7 @@ class SunSearch:
 
 def _wrap_label(mask: np.ndarray) -> tuple[np.ndarray, int]:
     """8-connected components that also join across the left/right seam."""
-    from scipy import ndimage  # imported here: `import lumifolia.sh` loads this package
+    from scipy import ndimage  # imported here: scipy.ndimage costs CLI start-up time
 
     labels, n = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
     if n == 0:
