@@ -42,22 +42,25 @@ def bake_transfer(
     return run.transfer, bool(run.cached), Path(run.cache_path)
 
 
-def bake_terrain(scene: Scene, settings: BakeSettings, cache_dir: Path) -> tuple[np.ndarray, bool]:
-    """The terrain's (V, n²) transfer and whether it came from the cache."""
-    tv, cached = compute_terrain_transfer(
+def bake_terrain(
+    scene: Scene, settings: BakeSettings, cache_dir: Path
+) -> tuple[np.ndarray, bool, Path | None]:
+    """The terrain's (V, n²) transfer, whether it came from the cache, its cache file."""
+    tv, cached, path = compute_terrain_transfer(
         scene, settings.sh_order, TERRAIN_DIRECTIONS, cache_dir=cache_dir
     )
-    return np.asarray(tv, np.float32), cached
+    return np.asarray(tv, np.float32), cached, path
 
 
 def bake_lighting(
     scene: Scene, settings: BakeSettings, cache_dir: Path, progress: bool
-) -> tuple[dict[str, np.ndarray], dict, bool]:
-    """Interpolated local environments per species, the clustering's numbers, from cache."""
-    env, stats, cached = scene_lighting(
+) -> tuple[dict[str, np.ndarray], dict, bool, list[Path]]:
+    """Interpolated local environments per species, the clustering's numbers, whether from
+    the cache, the cache files."""
+    env, stats, cached, files = scene_lighting(
         scene, settings.sh_order, n_dirs=ENV_DIRECTIONS, cache_dir=cache_dir, progress=progress
     )
-    return {k: np.asarray(v, np.float32) for k, v in env.items()}, stats, cached
+    return {k: np.asarray(v, np.float32) for k, v in env.items()}, stats, cached, files
 
 
 def bake_impostor_part(

@@ -111,7 +111,9 @@ def bake(
     if "terrain" in plan:
         bar.set_postfix_str("terrain")
         t = time.perf_counter()
-        terrain, hits["terrain"] = bake_terrain(scene, settings, root / "envlight")
+        terrain, hits["terrain"], files["terrain"] = bake_terrain(
+            scene, settings, root / "envlight"
+        )
         timings["terrain"] = time.perf_counter() - t
         bar.update(1)
 
@@ -120,9 +122,10 @@ def bake(
     if "lighting" in plan:
         bar.set_postfix_str("lighting")
         t = time.perf_counter()
-        env_sh, lighting_stats, hits["lighting"] = bake_lighting(
+        env_sh, lighting_stats, hits["lighting"], env_files = bake_lighting(
             scene, settings, root / "envlight", progress
         )
+        files["lighting"], files["local_environments"] = env_files
         timings["lighting"] = time.perf_counter() - t
         bar.update(1)
 

@@ -131,6 +131,12 @@ class LightingResult:
     env_sh: dict[str, np.ndarray] = field(default_factory=dict)
 
 
+def _env_key_path(scene, proxies, order, n_dirs, mode, multi_point, cache_dir) -> tuple[str, Path]:
+    settings = {"order": order, "n_dirs": n_dirs, "mode": mode, "multi_point": multi_point}
+    key = scene_hash(scene, proxies, settings)
+    return key, Path(cache_dir or default_cache_dir() / "envlight") / f"env-{key[:32]}.npz"
+
+
 def compute_local_environments(
     scene: Scene,
     order: int = 5,
@@ -145,9 +151,7 @@ def compute_local_environments(
     t0 = time.perf_counter()
     mode = choose_mode(scene, mode)
     proxies = scene_proxies(scene)
-    settings = {"order": order, "n_dirs": n_dirs, "mode": mode, "multi_point": multi_point}
-    key = scene_hash(scene, proxies, settings)
-    path = Path(cache_dir or default_cache_dir() / "envlight") / f"env-{key[:32]}.npz"
+    key, path = _env_key_path(scene, proxies, order, n_dirs, mode, multi_point, cache_dir)
     data = load_npz_or_heal(path, "local-environment cache") if use_cache else None
     if data is not None and _valid(data, key, ("env", "seconds"), path):
         return data["env"], float(data["seconds"]), True, mode
@@ -253,8 +257,9 @@ def scene_lighting(
     cache_dir: Path | None = None,
     progress: bool = True,
     use_cache: bool = True,
-) -> tuple[dict[str, np.ndarray], dict, bool]:
-    """The bake's lighting part: (env_sh per species, stats, whether all came from the cache).
+) -> tuple[dict[str, np.ndarray], dict, bool, list[Path]]:
+    """The bake's lighting part: (env_sh per species, stats, whether it came from the cache,
+    the cache files it rests on).
 
     :func:`prepare_scene_lighting` with its clustered, interpolated result cached too (the
     clustering is seconds on a few thousand plants), keyed by the local environments' inputs
@@ -272,13 +277,15 @@ def scene_lighting(
         "feature_weight": DEFAULT_FEATURE_WEIGHT,
         "high_band_factor": DEFAULT_HIGH_BAND_FACTOR,
     }
-    key = scene_hash(scene, scene_proxies(scene), settings)
+    proxies = scene_proxies(scene)
+    key = scene_hash(scene, proxies, settings)
     path = Path(cache_dir or default_cache_dir() / "envlight") / f"lighting-{key[:32]}.npz"
+    files = [path, _env_key_path(scene, proxies, order, n_dirs, mode, True, cache_dir)[1]]
     data = load_npz_or_heal(path, "interpolated-lighting cache") if use_cache else None
     if data is not None and _valid(data, key, ("env", "stats"), path):
         import json
 
-        return split_by_species(scene, data["env"]), json.loads(str(data["stats"])), True
+        return split_by_species(scene, data["env"]), json.loads(str(data["stats"])), True, files
     r = prepare_scene_lighting(
         scene,
         order,
@@ -299,7 +306,7 @@ def scene_lighting(
             stats=np.array(json.dumps(r.stats, default=float)),
             hash=np.array(key),
         )
-    return split_by_species(scene, r.reconstructed.astype(np.float32)), r.stats, False
+    return split_by_species(scene, r.reconstructed.astype(np.float32)), r.stats, False, files
 
 
 def terrain_transfer(
@@ -319,10 +326,10 @@ def compute_terrain_transfer(
     n_dirs: int = 64,
     cache_dir: Path | None = None,
     use_cache: bool = True,
-) -> tuple[np.ndarray, bool]:
-    """:func:`terrain_transfer` and whether it came from the cache."""
+) -> tuple[np.ndarray, bool, Path | None]:
+    """:func:`terrain_transfer`, whether it came from the cache, and its cache file."""
     if scene.terrain is None:
-        return np.zeros((0, order * order), np.float32), False
+        return np.zeros((0, order * order), np.float32), False, None
     proxies = scene_proxies(scene)
     key = scene_hash(
         scene,
@@ -338,9 +345,9 @@ def compute_terrain_transfer(
     path = Path(cache_dir or default_cache_dir() / "envlight") / f"terrain-{key[:32]}.npz"
     data = load_npz_or_heal(path, "terrain-transfer cache") if use_cache else None
     if data is not None and _valid(data, key, ("transfer",), path):
-        return data["transfer"], True
+        return data["transfer"], True, path
     occ = OcclusionScene(scene, proxies, "proxy")
     tv = terrain_transfer_with(occ, scene, order, n_dirs)
     if use_cache:
         atomic_save_npz(path, transfer=tv, hash=np.array(key))
-    return tv, False
+    return tv, False, path

@@ -1,0 +1,52 @@
+"""A BakedScene summed up as plain numbers (what ``lumifolia bake --json`` prints)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from lumifolia.baked import BakedScene
+
+
+def bytes_on_disk(files: dict[str, str]) -> int:
+    """Bytes of the distinct cache files a bake rests on (PRT partial chunks excluded)."""
+    seen = {Path(f) for f in files.values() if f}
+    return int(sum(p.stat().st_size for p in seen if p.is_file()))
+
+
+def summary(baked: BakedScene) -> dict:
+    files = baked.report.get("files", {})
+    lighting = baked.report.get("lighting", {})
+    levels = {id(m) for bs in baked.species.values() for m in bs.levels}
+    hits = dict(baked.cache_hits)
+    # per part: how many of its pieces came from the cache ("3/4 cached")
+    parts: dict[str, str] = {}
+    for name in ("transfer", "terrain", "lighting", "impostor"):
+        mine = [v for k, v in hits.items() if k == name or k.startswith(name + ":")]
+        if mine:
+            parts["impostors" if name == "impostor" else name] = (
+                f"{sum(mine)}/{len(mine)} from cache"
+            )
+    return {
+        "scene": baked.scene.name,
+        "seconds": dict(baked.timings),
+        "cache_hits": hits,
+        "parts": parts,
+        "counts": {
+            "species": len(baked.species),
+            "distinct_models": len({id(bs.levels[0]) for bs in baked.species.values()}),
+            "levels": len(levels),
+            "instances": baked.scene.n_instances,
+            "clusters": int(lighting.get("clusters", 0)),
+            "terrain_vertices": 0
+            if baked.terrain_transfer is None
+            else int(baked.terrain_transfer.shape[0]),
+        },
+        "lighting": {
+            k: lighting[k]
+            for k in ("irradiance_rel_error_mean", "irradiance_rel_error_max", "storage_ratio")
+            if k in lighting
+        },
+        "bytes_on_disk": bytes_on_disk(files),
+        "files": files,
+        "settings": dict(baked.settings.__dict__),
+    }
