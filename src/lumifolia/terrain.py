@@ -16,14 +16,16 @@ from pathlib import Path
 import numpy as np
 
 from lumifolia.errors import InputFileError, LumifoliaError
-from lumifolia.scene.types import Terrain
+from lumifolia.limits import check_limit
+from lumifolia.scene.raster import LAND_COVER_ALBEDO, drape, read_dem
+from lumifolia.scene.types import GeoRef, Terrain
+
+DEM_SUFFIXES = (".tif", ".tiff", ".asc")
 
 # Linear diffuse albedos (Rec.709). Green grass ~0.1 overall; dry soil; grey rock.
 GRASS_ALBEDO = np.array([0.080, 0.135, 0.045], np.float32)
 SOIL_ALBEDO = np.array([0.170, 0.130, 0.090], np.float32)
 ROCK_ALBEDO = np.array([0.250, 0.240, 0.225], np.float32)
-MODEL_PIXEL_SCALE_TAG = 33550
-GDAL_NODATA_TAG = 42113
 
 
 def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
@@ -38,55 +40,25 @@ def read_heightmap(
 ) -> tuple[np.ndarray, float]:
     """Read a height grid → (heights (rows, cols) float32 metres, spacing metres).
 
-    GeoTIFF (.tif/.tiff): heights as stored, spacing from ModelPixelScaleTag unless given;
-    no-data cells (GDAL_NODATA tag or NaN) are an error. 16-bit PNG: values 0..65535 mapped
-    to 0..``height_scale`` metres (spacing required, default 1 m). ``window`` = (row0, col0,
-    rows, cols) crops before anything else.
+    GeoTIFF (.tif/.tiff) or ASCII grid (.asc), read with rasterio: heights as stored, spacing
+    from the geotransform unless given; no-data cells (nodata value or NaN) are an error.
+    16-bit PNG: values 0..65535 mapped to 0..``height_scale`` metres (spacing required,
+    default 1 m). ``window`` = (row0, col0, rows, cols) crops before anything else.
     """
     path = Path(path)
     if not path.is_file():
         raise InputFileError(path, "heightmap file not found")
     suffix = path.suffix.lower()
-    if suffix in (".tif", ".tiff"):
-        import logging
-
-        import tifffile
-
-        # tifffile logs a warning for GDAL_NODATA values outside float32 (this DEM's -3.4e38)
-        logging.getLogger("tifffile").setLevel(logging.ERROR)
-        try:
-            with tifffile.TiffFile(path) as tif:
-                page = tif.pages[0]
-                data = page.asarray()
-                tags = page.tags
-                if spacing is None and MODEL_PIXEL_SCALE_TAG in tags:
-                    sx, sy = tags[MODEL_PIXEL_SCALE_TAG].value[:2]
-                    if abs(sx - sy) > 1e-6 * max(abs(sx), 1.0):
-                        raise InputFileError(
-                            path, f"non-square pixels ({sx} × {sy}) are not supported"
-                        )
-                    spacing = float(sx)
-                nodata = None
-                if GDAL_NODATA_TAG in tags:
-                    try:
-                        nodata = float(str(tags[GDAL_NODATA_TAG].value).strip("\x00 "))
-                    except ValueError:
-                        nodata = None
-        except InputFileError:
-            raise
-        except Exception as exc:  # tifffile raises many kinds on broken files
-            raise InputFileError(path, f"not a readable GeoTIFF ({exc})") from exc
-        heights = np.asarray(data, dtype=np.float64)
-        if heights.ndim == 3:
-            heights = heights[..., 0]
-        if nodata is not None:
-            heights = np.where(heights == nodata, np.nan, heights)
-        heights = heights * height_scale
-    elif suffix == ".png":
+    if suffix in DEM_SUFFIXES:
+        g = read_dem(path, window=window, spacing=spacing, height_scale=height_scale)
+        return g.heights.astype(np.float32), g.spacing
+    if suffix == ".png":
         from PIL import Image, UnidentifiedImageError
 
         try:
             with Image.open(path) as im:
+                w, h = im.size  # from the header: the limit is checked before decoding
+                check_limit("terrain_vertices", w * h, str(path))
                 im.load()
                 arr = np.asarray(im)
         except (UnidentifiedImageError, OSError) as exc:
@@ -97,7 +69,7 @@ def read_heightmap(
         heights = arr.astype(np.float64) / peak * height_scale
     else:
         raise InputFileError(
-            path, f"unsupported heightmap format {suffix!r} (use .tif or a 16-bit .png)"
+            path, f"unsupported heightmap format {suffix!r} (use .tif, .asc or a 16-bit .png)"
         )
     if heights.ndim != 2:
         raise InputFileError(
@@ -131,6 +103,15 @@ def read_heightmap(
     return heights.astype(np.float32), spacing
 
 
+def grid_side(size: float, spacing: float, what: str) -> int:
+    """Samples along a side of a square grid, checked against the vertex limit first."""
+    if not (np.isfinite(size) and np.isfinite(spacing) and size > 0 and spacing > 0):
+        raise LumifoliaError(f"{what}: size and spacing must be finite and > 0")
+    n = int(round(size / spacing)) + 1
+    check_limit("terrain_vertices", float(n) * n, f"{what} of {size:g} m at {spacing:g} m spacing")
+    return n
+
+
 def procedural_heights(
     size: float = 400.0,
     spacing: float = 2.0,
@@ -140,7 +121,7 @@ def procedural_heights(
     seed: int = 0,
 ) -> np.ndarray:
     """Seeded fBm of smooth value noise (gentle hills): an (n, n) grid, n = size/spacing + 1."""
-    n = int(round(size / spacing)) + 1
+    n = grid_side(size, spacing, "procedural terrain")
     rng = np.random.default_rng(seed)
     coords = np.arange(n) * spacing
     out = np.zeros((n, n))
@@ -278,21 +259,123 @@ def load_terrain(
     color_map: str | Path | None = None,
     origin: tuple[float, float] | None = None,
     zero_base: bool = True,
+    *,
+    bounds: tuple[float, float, float, float] | None = None,
+    bounds_crs: str | None = None,
+    resolution: float | None = None,
+    fill_nodata: bool = False,
+    land_cover: str | Path | None = None,
+    legend: dict[int, np.ndarray] | None = None,
+    texture_resolution: float | None = None,
 ) -> Terrain:
-    """Heightmap file (+ optional colour image) → Terrain (see :func:`read_heightmap`)."""
-    heights, spacing = read_heightmap(
-        path, window=window, spacing=spacing, height_scale=height_scale
-    )
-    colors = read_color_map(color_map) if color_map is not None else None
-    offset = -float(heights.min()) * vertical_exaggeration if zero_base else None
-    return terrain_from_heights(
+    """Heightmap file (+ optional colour or land-cover raster) → Terrain.
+
+    A georeferenced DEM (GeoTIFF with a CRS) gives a Terrain with ``geo`` set: survey
+    points and the sky's location are placed through it. ``bounds`` (west, south, east,
+    north; in the DEM's CRS or ``bounds_crs``) or ``window`` (pixels) crop, ``resolution``
+    resamples (see :func:`lumifolia.scene.raster.read_dem`). A georeferenced ``color_map``
+    or ``land_cover`` (class value → albedo through ``legend``) is reprojected onto the
+    terrain's extent whatever its CRS and resolution; a plain image is stretched over it.
+    """
+    path = Path(path)
+    if path.suffix.lower() in DEM_SUFFIXES:
+        g = read_dem(
+            path,
+            window=window,
+            bounds=bounds,
+            bounds_crs=bounds_crs,
+            resolution=resolution,
+            spacing=spacing,
+            height_scale=height_scale,
+            fill_nodata=fill_nodata,
+        )
+        heights, spacing, crs, first = (
+            g.heights.astype(np.float32),
+            g.spacing,
+            g.crs,
+            g.first_center,
+        )
+    else:
+        if bounds is not None or resolution is not None:
+            raise InputFileError(path, "bounds and resolution need a georeferenced DEM (.tif)")
+        heights, spacing = read_heightmap(
+            path, window=window, spacing=spacing, height_scale=height_scale
+        )
+        crs, first = None, None
+    check_limit("terrain_vertices", heights.size, str(path))
+    offset = -float(heights.min()) * vertical_exaggeration if zero_base else 0.0
+    rows, cols = heights.shape
+    if origin is None:
+        origin = (-(cols - 1) * spacing / 2.0, -(rows - 1) * spacing / 2.0)
+    georef = None
+    if crs is not None:
+        georef = GeoRef(
+            crs=crs,
+            map_origin=np.array([first[0] - origin[0], first[1] + origin[1]], np.float64),
+            height_offset=offset,
+            source=path,
+        )
+    colors, meta = None, {}
+    if color_map is not None and land_cover is not None:
+        raise LumifoliaError(f"{path}: give color_map or land_cover, not both")
+    drape_path = color_map if color_map is not None else land_cover
+    if drape_path is not None:
+        from lumifolia.scene.raster import raster_crs
+
+        if raster_crs(drape_path) is not None and georef is not None:
+            colors, covered, meta = drape(
+                drape_path,
+                crs=crs,
+                first_center=first,
+                shape=heights.shape,
+                spacing=spacing,
+                legend=legend if land_cover is not None else None,
+                texture_resolution=texture_resolution,
+            )
+            if not covered.all():
+                colors = _fill_uncovered(colors, covered, heights * vertical_exaggeration, spacing)
+        elif land_cover is not None:
+            raise InputFileError(
+                drape_path, "a land-cover raster needs a CRS and a georeferenced DEM to be draped"
+            )
+        else:
+            colors = read_color_map(drape_path)
+            meta = {"file": str(drape_path), "stretched": True}
+    t = terrain_from_heights(
         heights,
         spacing,
         origin=origin,
         color_map=colors,
         vertical_exaggeration=vertical_exaggeration,
-        height_offset=offset,
+        height_offset=offset if zero_base else None,
     )
+    t.geo = georef
+    t.meta["vertical_exaggeration"] = float(vertical_exaggeration)
+    if meta:
+        t.meta["drape"] = meta
+    return t
+
+
+def _fill_uncovered(
+    tex: np.ndarray, covered: np.ndarray, heights: np.ndarray, spacing: float
+) -> np.ndarray:
+    """Texels the drape raster does not cover get the slope/height albedo of the nearest sample."""
+    rows, cols = heights.shape
+    alb = derived_albedo(heights, grid_normals(heights, spacing)).reshape(rows, cols, 3)
+    h, w = covered.shape
+    r = np.clip(np.round(np.linspace(0, rows - 1, h)).astype(int), 0, rows - 1)
+    c = np.clip(np.round(np.linspace(0, cols - 1, w)).astype(int), 0, cols - 1)
+    fallback = alb[r[:, None], c[None, :]]
+    return np.where(covered[..., None], tex, fallback).astype(np.float32)
+
+
+def land_cover_legend(entries: dict) -> dict[int, np.ndarray]:
+    """{class value: name or (name, rgb)} → {value: linear RGB}; names from LAND_COVER_ALBEDO."""
+    out = {}
+    for value, e in entries.items():
+        rgb = e[1] if isinstance(e, tuple) else LAND_COVER_ALBEDO[e]
+        out[int(value)] = np.asarray(rgb, np.float32)
+    return out
 
 
 def procedural_terrain(
@@ -312,7 +395,7 @@ def flat_terrain(
     size: float = 100.0, spacing: float = 10.0, albedo: float | np.ndarray = 0.2
 ) -> Terrain:
     """A flat square at y = 0 with uniform albedo (tests, analytic cases)."""
-    n = int(round(size / spacing)) + 1
+    n = grid_side(size, spacing, "flat terrain")
     t = terrain_from_heights(np.zeros((n, n), np.float32), spacing)
     t.albedo[:] = np.broadcast_to(np.asarray(albedo, np.float32), (3,))
     return t

@@ -6,7 +6,6 @@ and the field (or the table row) and what is wrong; the CLI turns it into exit c
 
 from __future__ import annotations
 
-import csv
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -46,7 +45,13 @@ def uniform_sky(
     )
 
 
-def _sky(v: Validator, t: dict, base: Path, sky_loader: SkyLoader | None) -> SkyLight:
+def _sky(
+    v: Validator,
+    t: dict,
+    base: Path,
+    sky_loader: SkyLoader | None,
+    terrain: Terrain | None = None,
+) -> SkyLight:
     p = ("sky",)
     v.check_keys(t, p, {"file", "default", "physical", "uniform", "sun", "sh_order"})
     order = v.get(t, p, "sh_order", int, 5, low=1, high=10)
@@ -63,13 +68,26 @@ def _sky(v: Validator, t: dict, base: Path, sky_loader: SkyLoader | None) -> Sky
             ph,
             pp,
             {"latitude", "longitude", "time", "turbidity", "altitude", "ground_albedo"},
-            {"latitude", "longitude", "time"},
+            {"time"},
         )
+        # latitude/longitude (and altitude) default to a georeferenced terrain's centre
+        where = terrain_location(terrain) if terrain is not None else None
+        if where is None and not {"latitude", "longitude"} <= set(ph):
+            raise v.error(
+                pp,
+                "needs latitude and longitude (or a georeferenced [terrain] file to give them)",
+            )
+        where = where or {}
         spec["physical"] = {
-            "latitude": v.get(ph, pp, "latitude", float, low=-90, high=90),
-            "longitude": v.get(ph, pp, "longitude", float, low=-180, high=180),
+            "latitude": v.get(ph, pp, "latitude", float, where.get("latitude"), low=-90, high=90),
+            "longitude": v.get(
+                ph, pp, "longitude", float, where.get("longitude"), low=-180, high=180
+            ),
             "time": str(v.get(ph, pp, "time", str)),
         }
+        if "altitude" not in ph and "altitude" in where:
+            spec["physical"]["altitude"] = where["altitude"]
+        spec["location_from_terrain"] = bool(where) and not {"latitude", "longitude"} <= set(ph)
         for k in ("turbidity", "altitude", "ground_albedo"):
             if k in ph:
                 spec["physical"][k] = v.get(ph, pp, k, float)
@@ -117,6 +135,28 @@ def load_sky_spec(spec: dict) -> SkyLight:
     return skymod.physical_skylight(sh_order=order, when=ph.pop("time"), **ph)
 
 
+def terrain_location(terrain: Terrain) -> dict | None:
+    """Latitude, longitude (EPSG:4326) and altitude (m) of a georeferenced terrain's centre."""
+    geo = terrain.geo
+    if geo is None:
+        return None
+    from pyproj import Transformer
+
+    from lumifolia.terrain import terrain_extent
+
+    x0, x1, z0, z1 = terrain_extent(terrain)
+    cx, cz = (x0 + x1) / 2, (z0 + z1) / 2
+    e, n = geo.to_map(cx, cz)
+    lon, lat = Transformer.from_crs(geo.crs, "EPSG:4326", always_xy=True).transform(e, n)
+    y = float(terrain.height_at(np.array([cx]), np.array([cz]))[0])
+    ve = float(terrain.meta.get("vertical_exaggeration", 1.0)) or 1.0
+    return {
+        "latitude": float(lat),
+        "longitude": float(lon),
+        "altitude": max((y - geo.height_offset) / ve, 0.0),
+    }
+
+
 # --- terrain ---------------------------------------------------------------------------
 
 
@@ -124,28 +164,48 @@ def _terrain(v: Validator, t: dict, base: Path) -> Terrain:
     from lumifolia import terrain as ter
 
     p = ("terrain",)
-    v.check_keys(
-        t,
-        p,
-        {
-            "file",
-            "procedural",
-            "flat",
-            "window",
-            "spacing",
-            "height_scale",
-            "vertical_exaggeration",
-            "color_map",
-            "origin",
-        },
-    )
+    file_keys = {
+        "window",
+        "bounds",
+        "bounds_crs",
+        "resolution",
+        "fill_nodata",
+        "spacing",
+        "height_scale",
+        "vertical_exaggeration",
+        "color_map",
+        "land_cover",
+        "texture_resolution",
+        "origin",
+    }
+    v.check_keys(t, p, {"file", "procedural", "flat"} | file_keys)
     kinds = [k for k in ("file", "procedural", "flat") if k in t]
     if len(kinds) != 1:
         raise v.error(p, "give exactly one of file, procedural, flat")
+    if "file" not in t:
+        for k in file_keys & set(t):
+            raise v.error(p + (k,), f"only for a terrain file (not {kinds[0]})")
     if "file" in t:
         f = v.file(t, p, "file", base)
         window = v.get(t, p, "window", "vec", None, length=4)
+        bounds = v.get(t, p, "bounds", "vec", None, length=4)
+        if window is not None and bounds is not None:
+            raise v.error(p + ("bounds",), "give window or bounds, not both")
+        if bounds is not None and (bounds[0] >= bounds[2] or bounds[1] >= bounds[3]):
+            raise v.error(p + ("bounds",), "expected [west, south, east, north] with west < east")
+        bounds_crs = _crs(v, t, p, "bounds_crs")
+        if bounds_crs is not None and bounds is None:
+            raise v.error(p + ("bounds_crs",), "needs bounds")
         cmap = v.file(t, p, "color_map", base, None)
+        land, legend = None, None
+        if "land_cover" in t:
+            lt = v.get(t, p, "land_cover", dict)
+            lp = p + ("land_cover",)
+            v.check_keys(lt, lp, {"file", "legend"}, {"file", "legend"})
+            land = v.file(lt, lp, "file", base)
+            legend = _legend(v, v.get(lt, lp, "legend", dict), lp + ("legend",))
+            if cmap is not None:
+                raise v.error(lp, "give color_map or land_cover, not both")
         origin = v.get(t, p, "origin", "vec", None, length=2)
         return ter.load_terrain(
             f,
@@ -155,6 +215,13 @@ def _terrain(v: Validator, t: dict, base: Path) -> Terrain:
             vertical_exaggeration=v.get(t, p, "vertical_exaggeration", float, 1.0, low=0.0),
             color_map=cmap,
             origin=None if origin is None else tuple(origin),
+            bounds=None if bounds is None else tuple(bounds),
+            bounds_crs=bounds_crs,
+            resolution=v.get(t, p, "resolution", float, None, low=1e-3),
+            fill_nodata=v.get(t, p, "fill_nodata", bool, False),
+            land_cover=land,
+            legend=legend,
+            texture_resolution=v.get(t, p, "texture_resolution", float, None, low=1e-3),
         )
     if "procedural" in t:
         pt = v.get(t, p, "procedural", dict)
@@ -182,6 +249,52 @@ def _terrain(v: Validator, t: dict, base: Path) -> Terrain:
         v.get(ft, fp, "spacing", float, 10.0, low=0.05),
         np.asarray(alb, np.float32),
     )
+
+
+def _crs(v: Validator, t: dict, p: tuple, key: str) -> str | None:
+    """A CRS field (anything pyproj takes: "EPSG:32632", a WKT or PROJ string) → its string."""
+    text = v.get(t, p, key, str, None)
+    if text is None:
+        return None
+    from pyproj import CRS
+    from pyproj.exceptions import CRSError
+
+    try:
+        CRS.from_user_input(text)
+    except CRSError as exc:
+        raise v.error(p + (key,), f"unknown CRS {text!r} ({exc})") from exc
+    return text
+
+
+def _legend(v: Validator, t: dict, p: tuple) -> dict[int, np.ndarray]:
+    """Land-cover legend: class value = "name" (known albedo) or { name, albedo = [r, g, b] }."""
+    from lumifolia.scene.raster import LAND_COVER_ALBEDO
+
+    if not t:
+        raise v.error(p, "needs at least one class")
+    out = {}
+    for key, e in t.items():
+        try:
+            value = int(key)
+        except ValueError:
+            raise v.error(p + (key,), "class values must be integers") from None
+        if isinstance(e, str):
+            if e not in LAND_COVER_ALBEDO:
+                raise v.error(
+                    p + (key,),
+                    f"unknown class name {e!r}: give {{ name, albedo = [r, g, b] }} or one of "
+                    + ", ".join(sorted(LAND_COVER_ALBEDO)),
+                )
+            out[value] = np.asarray(LAND_COVER_ALBEDO[e], np.float32)
+        elif isinstance(e, dict):
+            v.check_keys(e, p + (key,), {"name", "albedo"}, {"albedo"})
+            rgb = v.get(e, p + (key,), "albedo", "vec", length=3)
+            if min(rgb) < 0 or max(rgb) > 1:
+                raise v.error(p + (key, "albedo"), "albedo must lie in [0, 1]")
+            out[value] = np.asarray(rgb, np.float32)
+        else:
+            raise v.error(p + (key,), "expected a class name or { name, albedo }")
+    return out
 
 
 # --- species ---------------------------------------------------------------------------
@@ -241,66 +354,70 @@ def _species(
 # --- instances -------------------------------------------------------------------------
 
 
+TABLE_COLUMNS = ("species", "x", "z", "rotation", "scale")
+
+
 def _read_table(v: Validator, path: Path, fpath: tuple) -> dict[str, np.ndarray | list]:
-    """CSV (or Parquet, with pyarrow): columns species, x, z and optional rotation (°), scale."""
+    """CSV or Parquet in scene coordinates: columns species, x, z and optional rotation (°), scale.
+
+    Unknown columns and rows with extra fields are refused (nothing is dropped silently);
+    sizes are checked before reading (``lumifolia.scene.tables``).
+    """
+    from lumifolia.scene import tables
+
     if path.suffix.lower() == ".parquet":
-        try:
-            import pyarrow.parquet as pq
-        except ImportError as exc:
-            raise v.error(fpath, "Parquet tables need pyarrow (not installed); use CSV") from exc
-        try:
-            tab = pq.read_table(path).to_pydict()
-        except Exception as exc:
-            raise InputFileError(path, f"not a readable Parquet table ({exc})") from exc
-        rows = [dict(zip(tab, vals)) for vals in zip(*tab.values())]
-        first_line = 1
+        cols, schema = tables.read_parquet(path, set(TABLE_COLUMNS))
+        names = schema["names"]
+        n = len(next(iter(cols.values()))) if cols else 0
+        lines = np.arange(n) + 1
+        what = "row"
     else:
-        try:
-            with open(path, newline="") as f:
-                reader = csv.DictReader(f)
-                rows = list(reader)
-                fields = reader.fieldnames or []
-        except (OSError, UnicodeDecodeError, csv.Error) as exc:
-            raise InputFileError(path, f"not a readable CSV table ({exc})") from exc
-        first_line = 2
-        tab = {k: None for k in fields}
-    cols = set(tab)
-    missing = {"species", "x", "z"} - cols
+        names, rows = tables.read_csv(path)
+        cols = {h: [r[1][i] for r in rows] for i, h in enumerate(names)}
+        n = len(rows)
+        lines = np.array([r[0] for r in rows], np.int64)
+        what = "line"
+    missing = {"species", "x", "z"} - set(names)
     if missing:
         raise InputFileError(
             path,
             f"missing column(s) {', '.join(sorted(missing))} "
             "(need species, x, z[, rotation, scale])",
         )
-    unknown = cols - {"species", "x", "z", "rotation", "scale"}
+    unknown = set(names) - set(TABLE_COLUMNS)
     if unknown:
-        raise InputFileError(path, f"unknown column(s) {', '.join(sorted(unknown))}")
-    n = len(rows)
+        raise InputFileError(
+            path,
+            f"line 1: unknown column(s) {', '.join(sorted(unknown))} "
+            "(allowed: species, x, z, rotation, scale; surveyed tables go in [[instances.survey]])",
+        )
     out = {
-        "species": [],
+        "species": [str(s).strip() for s in cols["species"]],
         "x": np.empty(n),
         "z": np.empty(n),
         "rotation": np.zeros(n),
         "scale": np.ones(n),
-        "line": np.arange(n) + first_line,
+        "line": lines,
+        "what": what,
     }
-    for i, row in enumerate(rows):
-        out["species"].append(str(row["species"]).strip())
-        for col in ("x", "z", "rotation", "scale"):
-            val = row.get(col)
+    for col in ("x", "z", "rotation", "scale"):
+        vals = cols.get(col)
+        if vals is None:
+            continue
+        for i, val in enumerate(vals):
             if val is None or val == "":
                 if col in ("x", "z"):
-                    raise InputFileError(path, f"line {i + first_line}: column {col} is empty")
+                    raise InputFileError(path, f"{what} {lines[i]}: column {col} is empty")
                 continue
             try:
                 fv = float(val)
-            except ValueError as exc:
+            except (TypeError, ValueError) as exc:
                 raise InputFileError(
-                    path, f"line {i + first_line}: column {col}: not a number ({val!r})"
+                    path, f"{what} {lines[i]}: column {col}: not a number ({val!r})"
                 ) from exc
             if not np.isfinite(fv) or (col == "scale" and fv <= 0):
                 raise InputFileError(
-                    path, f"line {i + first_line}: column {col}: invalid value {val!r}"
+                    path, f"{what} {lines[i]}: column {col}: invalid value {val!r}"
                 )
             out[col][i] = fv
     return out
@@ -548,8 +665,8 @@ def load_scene(
     meta = v.get(doc, (), "scene", dict, {})
     v.check_keys(meta, ("scene",), {"name", "description"})
     name = v.get(meta, ("scene",), "name", str, path.stem)
-    sky = _sky(v, v.get(doc, (), "sky", dict), base, sky_loader)
     terrain = _terrain(v, v.get(doc, (), "terrain", dict), base) if "terrain" in doc else None
+    sky = _sky(v, v.get(doc, (), "sky", dict), base, sky_loader, terrain)
     species = _species(v, v.get(doc, (), "species", dict), base, model_loader)
     per = _instances(v, v.get(doc, (), "instances", dict, {}), base, terrain, species)
     cams = _cameras(v, v.get(doc, (), "cameras", dict, {}), terrain)

@@ -6,6 +6,7 @@ text for table headers (``[a.b]``, ``[[a.b]]``) and ``key =`` lines, inline tabl
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 from typing import Any
@@ -126,6 +127,8 @@ class Validator:
                 raise self.error(p, f"expected a list of numbers, got {v!r}")
             if length is not None and len(v) != length:
                 raise self.error(p, f"expected {length} numbers, got {len(v)}")
+            if not all(math.isfinite(x) for x in v):
+                raise self.error(p, f"must be finite, got {v!r}")
             return [float(x) for x in v]
         elif kind is str:
             if not isinstance(v, str):

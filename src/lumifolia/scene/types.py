@@ -26,6 +26,29 @@ class Camera:
 
 
 @dataclass
+class GeoRef:
+    """Where a terrain lies on the Earth: its map CRS and the map point at world (0, 0).
+
+    World x runs east and z south (y up), in metres of the CRS (a projected, metric, north-up
+    CRS): easting = map_origin[0] + x, northing = map_origin[1] − z. ``height_offset`` is
+    what was added to the DEM's heights (world y = altitude·exaggeration + height_offset).
+    """
+
+    crs: str  # as pyproj.CRS.to_string() gives it, e.g. "EPSG:32632"
+    map_origin: np.ndarray  # (2,) easting, northing of world x = z = 0
+    height_offset: float = 0.0
+    source: Path | None = None
+
+    def to_world(self, easting: np.ndarray, northing: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        e, n = np.asarray(easting, np.float64), np.asarray(northing, np.float64)
+        return e - self.map_origin[0], self.map_origin[1] - n
+
+    def to_map(self, x: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x, z = np.asarray(x, np.float64), np.asarray(z, np.float64)
+        return x + self.map_origin[0], self.map_origin[1] - z
+
+
+@dataclass
 class Terrain:
     """Terrain as a triangle mesh in world space, with a per-vertex colour (linear albedo) map.
 
@@ -42,6 +65,8 @@ class Terrain:
     spacing: float
     uvs: np.ndarray | None = None  # (V, 2) for a colour texture
     color_texture: np.ndarray | None = None  # (H, W, 3) float32 linear
+    geo: GeoRef | None = None  # set for a georeferenced DEM
+    meta: dict = field(default_factory=dict)  # e.g. what the colour/land-cover drape did
 
     def height_at(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Bilinear height at world (x, z); NaN outside the grid."""
