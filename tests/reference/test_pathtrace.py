@@ -73,3 +73,27 @@ def test_bad_scene_data_is_refused_with_a_clear_error(mi):
         export_scene(scene, None, 16, 12, spp=1)
     with pytest.raises(LumifoliaError, match="no camera 'nope'"):
         export_scene(scene, "nope", 16, 12, spp=1)
+
+
+def test_damaged_reference_cache_heals(mi, tmp_path, caplog):
+    import logging
+
+    scene = scenes.build("tiny")
+    kw = dict(width=24, height=18, spp=8, spp_per_pass=8, progress=False, cache_dir=tmp_path)
+    good = render_reference(scene, **kw)
+    assert good.path.name == "partial.npz"
+    for damage in (
+        lambda p: p.write_bytes(p.read_bytes()[: p.stat().st_size // 2]),  # truncated
+        lambda p: p.write_bytes(b"\x00not a zip" * 40),
+        lambda p: np.savez(
+            p, mean=np.ones((3, 3, 3), np.float32), spp=np.array(8), hash=np.load(p)["hash"]
+        ),  # readable, wrong size
+    ):
+        damage(good.path)
+        with caplog.at_level(logging.WARNING, logger="lumifolia.cache"):
+            caplog.clear()
+            again = render_reference(scene, **kw)
+        assert again.cached_spp == 0 and again.spp == 8
+        assert any("removed" in r.getMessage() for r in caplog.records)
+        np.testing.assert_allclose(again.image, good.image, rtol=1e-6, atol=1e-7)
+        assert render_reference(scene, **kw).cached_spp == 8

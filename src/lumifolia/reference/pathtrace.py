@@ -2,9 +2,11 @@
 
 The cache key is a content hash of the scene (geometry, materials, textures,
 transforms, sky, sun, camera) and of the render settings. After each pass the
-running mean is written atomically to ``<cache>/reference/<hash>/partial.exr``
-with a small JSON beside it (passes and samples done), so an interrupted render
-resumes where it stopped; a finished one is returned from the cache at once.
+running mean and the samples done go atomically, together, into one file
+``<cache>/reference/<hash>/partial.npz`` (one file, so the count always matches the
+image), so an interrupted render resumes where it stopped; a finished one is returned
+from the cache at once. A damaged file is reported, removed and rendered again
+(``lumifolia.cache.load_npz_or_heal``).
 """
 
 from __future__ import annotations
@@ -17,7 +19,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from lumifolia.cache import Hasher, atomic_path, atomic_write_bytes, default_cache_dir
+from lumifolia.cache import (
+    Hasher,
+    atomic_path,
+    atomic_save_npz,
+    default_cache_dir,
+    load_npz_or_heal,
+)
 from lumifolia.errors import InputFileError
 from lumifolia.scene.types import Camera, Scene
 
@@ -139,17 +147,23 @@ def render_reference(
     }
     key = scene_hash(scene, cam, settings)
     folder = Path(cache_dir or default_cache_dir() / "reference") / key
-    exr, state_file = folder / "partial.exr", folder / "state.json"
+    partial = folder / "partial.npz"
     done, mean = 0, None
-    if exr.exists() and state_file.exists():
-        try:
-            state = json.loads(state_file.read_text())
-            mean = read_exr(exr)
-            done = int(state["spp"])
-            if mean.shape != (height, width, 3) or not np.all(np.isfinite(mean)):
-                done, mean = 0, None
-        except (ValueError, KeyError, InputFileError):
-            done, mean = 0, None  # a damaged cache is recomputed, not trusted
+    data = load_npz_or_heal(partial, "reference cache")
+    if data is not None:
+        ok = {"mean", "spp", "hash"} <= data.keys() and str(data["hash"]) == key
+        mean = data["mean"] if ok else None
+        if mean is None or mean.shape != (height, width, 3) or not np.all(np.isfinite(mean)):
+            # readable but not this render's (or not finite): damaged as well
+            import logging
+
+            logging.getLogger("lumifolia.cache").warning(
+                "%s: damaged reference cache: removed, rendering again", partial
+            )
+            partial.unlink(missing_ok=True)
+            mean = None
+        else:
+            done = int(data["spp"])
     cached = done
     n_total = -(-int(spp) // spp_per_pass)
     n_done = done // spp_per_pass
@@ -173,10 +187,13 @@ def render_reference(
             done += spp_per_pass
             new += 1
             mean = (total / done).astype(np.float32)
-            write_exr(exr, mean)
-            atomic_write_bytes(
-                state_file,
-                json.dumps({"spp": done, "passes": k + 1, "settings": settings}).encode(),
+            atomic_save_npz(
+                partial,
+                mean=mean,
+                spp=np.array(done),
+                passes=np.array(k + 1),
+                settings=np.array(json.dumps(settings)),
+                hash=np.array(key),
             )
             bar.update(spp_per_pass)
         bar.close()
@@ -185,7 +202,7 @@ def render_reference(
         spp=done,
         seconds=time.perf_counter() - t0,
         cached_spp=cached,
-        path=exr,
+        path=partial,
         variant=active_variant,
         key=key,
     )
