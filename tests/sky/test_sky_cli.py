@@ -180,18 +180,102 @@ def test_make_by_angles_and_hdr_output(capsys, tmp_path):
 @pytest.mark.parametrize(
     "argv, problem",
     [
-        (["--sun-elevation", "-10"], "below the horizon"),
+        (["--sun-elevation", "-10", "--model", "preetham"], "below the horizon"),
         (["--lat", "49"], "go together"),
         (["--lat", "49", "--lon", "8", "--time", "noonish"], "ISO 8601"),
+        (["--lat", "49", "--lon", "8", "--time", "2024-13-45T12:00"], "ISO 8601"),
+        (["--lat", "49", "--lon", "8", "--time", ""], "ISO 8601"),
+        (["--lat", "95", "--lon", "8", "--time", "2024-06-21T12:00Z"], "--lat"),
+        (["--lat", "nan", "--lon", "8", "--time", "2024-06-21T12:00Z"], "--lat"),
+        (["--lat", "49", "--lon", "200", "--time", "2024-06-21T12:00Z"], "--lon"),
         ([], "give --time"),
         (["--sun-elevation", "30", "--turbidity", "50"], "turbidity"),
+        (["--sun-elevation", "30", "--turbidity", "0.5"], "Hosek"),
+        (["--sun-elevation", "30", "--turbidity", "1.5", "--model", "preetham"], "Preetham"),
+        (["--sun-elevation", "30", "--turbidity", "nan"], "--turbidity"),
+        (["--sun-elevation", "30", "--model", "nishita"], "--model"),
+        (["--sun-elevation", "nan"], "--sun-elevation"),
+        (["--sun-elevation", "30", "--sun-azimuth", "inf"], "--sun-azimuth"),
+        (["--sun-elevation", "30", "--ground-albedo", "-0.1"], "--ground-albedo"),
+        (["--sun-elevation", "30", "--width", "100000"], "over the limit"),
+        (["--sun-elevation", "30", "--width", "0"], "--width"),
+        (["--sun-elevation", "30", "--width", "-64"], "--width"),
+        (["--sun-elevation", "30", "--width", "nan"], "--width"),
+        (["--sun-elevation", "30", "--width", "101"], "even number"),
     ],
 )
 def test_make_bad_arguments_exit_2(capsys, tmp_path, argv, problem):
-    assert main(["sky", "make", *argv, "--out", str(tmp_path / "x.exr")]) == 2
+    try:  # argparse's own refusals (type/range) exit through SystemExit(2)
+        rc = main(["sky", "make", *argv, "--out", str(tmp_path / "x.exr")])
+    except SystemExit as exc:
+        rc = exc.code
+    assert rc == 2
     cap = capsys.readouterr()
     assert cap.out == "" and problem in cap.err and len(cap.err.strip().splitlines()) == 1
+    assert "Traceback" not in cap.err
     assert not (tmp_path / "x.exr").exists()
+
+
+def test_make_width_limit_is_checked_before_allocating(tmp_path):
+    """`--width 100000` would be 5·10⁹ pixels (60 GB of float32 RGB); it must be refused in
+    the real process within a small memory bound, naming the limit's variable."""
+    import resource
+
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import resource, sys; from lumifolia.cli import main; rc = main(sys.argv[1:]); "
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr); "
+            "sys.exit(rc)",
+            "sky",
+            "make",
+            "--sun-elevation",
+            "30",
+            "--width",
+            "100000",
+            "--out",
+            str(tmp_path / "big.exr"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert resource is not None
+    err = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and r.stdout == "" and "Traceback" not in r.stderr
+    assert "LUMIFOLIA_MAX_SKY_PIXELS" in err[0] and "--width 100000" in err[0]
+    assert int(err[-1]) < 600_000  # peak RSS in KiB: < 0.6 GB (imports only)
+    assert not (tmp_path / "big.exr").exists()
+
+
+@pytest.mark.parametrize("model", ["hosek", "preetham"])
+def test_make_model_choice_and_twilight(capsys, tmp_path, model):
+    out = tmp_path / f"{model}.exr"
+    d = run_json(
+        capsys,
+        ["sky", "make", "--sun-elevation", "25", "--sun-azimuth", "120", "--width", "1024"]
+        + ["--model", model, "--out", str(out), "--json"],
+    )
+    assert d["model"] == model and d["regime"] == "day" and d["dni"] > 100
+    assert np.isclose(d["ghi"], d["dhi"] + d["dni"] * np.sin(np.radians(25)), rtol=1e-9)
+    img = load_hdr(out)
+    e_up = irradiance_on_planes(img, np.array([0.0, 1.0, 0.0]))
+    # the disk's pixels are normalised on the plane facing the sun; on the upward plane their
+    # spread in elevation (±0.09° at 1024 px) leaves ≲ 1 % of the sun's share
+    assert np.isclose(float(e_up @ [0.2126, 0.7152, 0.0722]), d["ghi"], rtol=0.01)
+    if model == "hosek":
+        # Heidelberg, 21 June 2024, 21:50 CEST: the sun is ≈ 3.5° below the horizon
+        dusk = tmp_path / "dusk.exr"
+        d = run_json(
+            capsys,
+            ["sky", "make", "--lat", "49.4", "--lon", "8.7", "--time", "2024-06-21T21:50+02:00"]
+            + ["--width", "128", "--out", str(dusk), "--json"],
+        )
+        assert d["regime"] == "twilight" and -6 < d["sun"]["elevation_deg"] < 0
+        assert d["dni"] == 0 and 0 < d["dhi"] < 5
+        sky = load_hdr(dusk)
+        assert sky[:32].mean(axis=(0, 1))[2] > sky[:32].mean(axis=(0, 1))[0]  # blue above
 
 
 def test_console_entry_point(tmp_path):

@@ -10,7 +10,13 @@ from pathlib import Path
 import numpy as np
 
 from lumifolia.cache import atomic_write_bytes
-from lumifolia.cli import add_json_flag, set_handler
+from lumifolia.cli import (
+    add_json_flag,
+    finite_float,
+    float_in_range,
+    int_in_range,
+    set_handler,
+)
 from lumifolia.errors import LumifoliaError
 from lumifolia.sky import mapping
 
@@ -126,6 +132,12 @@ def _make(args: argparse.Namespace) -> dict:
         raise LumifoliaError("--time, --lat and --lon go together")
     if not by_place and not by_angle:
         raise LumifoliaError("give --time, --lat and --lon, or --sun-elevation (and --sun-azimuth)")
+    if args.width % 2:
+        raise LumifoliaError(f"--width {args.width}: must be an even number ≥ 8")
+    from lumifolia.limits import check_limit
+
+    # before anything is allocated (issue 16): the map has width × width/2 pixels
+    check_limit("sky_pixels", args.width * (args.width // 2), f"--width {args.width}")
     info: dict = {}
     img = physical_sky(
         when=args.time,
@@ -137,6 +149,7 @@ def _make(args: argparse.Namespace) -> dict:
         width=args.width,
         ground_albedo=args.ground_albedo,
         details=info,
+        model=args.model,
     )
     write_hdr(out, img)
     return {
@@ -150,10 +163,14 @@ def _make(args: argparse.Namespace) -> dict:
             "irradiance": [float(v) for v in info["sun_irradiance"]],
             "angular_radius_deg": info["sun_angular_radius_deg"],
         },
+        "model": info["model"],
+        "regime": info["regime"],
         "turbidity": args.turbidity,
         "dni": info["dni"],
         "dhi": info["dhi"],
         "ghi": info["ghi"],
+        "bird_dni": info["bird_dni"],
+        "bird_dhi": info["bird_dhi"],
     }
 
 
@@ -178,31 +195,48 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_json_flag(p)
     set_handler(p, _extract)
 
-    p = sub.add_parser("make", help="a physical clear sky (Preetham + Bird) for a place and time")
-    p.add_argument("--lat", type=float, help="latitude, degrees north")
-    p.add_argument("--lon", type=float, help="longitude, degrees east")
+    p = sub.add_parser(
+        "make",
+        help="a physical clear sky (Hosek–Wilkie, or Preetham + Bird) for a place and time, "
+        "twilight included",
+    )
+    p.add_argument("--lat", type=float_in_range(-90.0, 90.0), help="latitude, degrees north")
+    p.add_argument("--lon", type=float_in_range(-180.0, 180.0), help="longitude, degrees east")
     p.add_argument("--time", help="ISO 8601 date-time, e.g. 2024-06-21T12:00+02:00 (no zone = UTC)")
     p.add_argument(
-        "--sun-elevation", type=float, help="instead of place and time: degrees above the horizon"
+        "--sun-elevation",
+        type=float_in_range(-90.0, 90.0),
+        help="instead of place and time: degrees above the horizon (below 0: twilight, "
+        "below −6: night-dark; Hosek only)",
     )
     p.add_argument(
         "--sun-azimuth",
-        type=float,
+        type=finite_float,
         default=180.0,
         help="degrees from north towards east (default 180)",
     )
     p.add_argument(
-        "--turbidity", type=float, default=3.0, help="Preetham turbidity 1.7–10 (default 3)"
+        "--model",
+        choices=("hosek", "preetham"),
+        default="hosek",
+        help="sky model: hosek (Hosek–Wilkie via Mitsuba's sunsky, default) or preetham",
+    )
+    p.add_argument(
+        "--turbidity",
+        type=finite_float,
+        default=3.0,
+        help="turbidity, Hosek 1–10, Preetham 1.7–10 (default 3)",
     )
     p.add_argument(
         "--width",
-        type=int,
+        type=int_in_range(8, None),
         default=1024,
-        help="map width in pixels, height = width/2 (default 1024)",
+        help="map width in pixels, even, height = width/2 (default 1024; limit "
+        "LUMIFOLIA_MAX_SKY_PIXELS)",
     )
     p.add_argument(
         "--ground-albedo",
-        type=float,
+        type=float_in_range(0.0, 1.0),
         default=0.2,
         help="albedo of the ground below the horizon (0 = black)",
     )

@@ -381,19 +381,24 @@ def physical_sky(
 
 
 def physical_skylight(sh_order: int = 5, **kwargs) -> SkyLight:
-    """A SkyLight with the analytic sun (not extracted); the residual is the sky minus the disk."""
+    """A SkyLight with the analytic sun (not extracted); the residual is the sky minus the disk.
+
+    In twilight and at night (``meta["physical"]["regime"]``) there is no sun: ``sun`` is None.
+    """
     from lumifolia import sh
 
     info: dict = {}
     residual = physical_sky(include_sun=False, details=info, **kwargs)
     rad = np.radians(info["sun_angular_radius_deg"])
-    sun = Sun(
-        direction=np.asarray(info["sun_direction"], dtype=np.float64),
-        irradiance=np.asarray(info["sun_irradiance"], dtype=np.float64),
-        angular_radius=float(rad),
-        solid_angle=float(2.0 * np.pi * (1.0 - np.cos(rad))),
-        cut_radius=0.0,
-    )
+    sun = None
+    if info["dni"] > 0.0:
+        sun = Sun(
+            direction=np.asarray(info["sun_direction"], dtype=np.float64),
+            irradiance=np.asarray(info["sun_irradiance"], dtype=np.float64),
+            angular_radius=float(rad),
+            solid_angle=float(2.0 * np.pi * (1.0 - np.cos(rad))),
+            cut_radius=0.0,
+        )
     coeffs = sh.project_equirect(residual, sh_order)
     return SkyLight(
         sun=sun,
