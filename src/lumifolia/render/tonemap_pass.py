@@ -1,4 +1,8 @@
-"""Tone-map pass: HDR texture → 8-bit sRGB image on the GPU (viewer path; stills: tonemap.py)."""
+"""Tone-map pass: HDR texture → 8-bit sRGB image on the GPU (viewer path; stills: tonemap.py).
+
+The display transform is a compile-time choice (``DISPLAY_TRANSFORM`` in tonemap_curve.glsl);
+``display=None`` takes the project's default, the same as :func:`lumifolia.render.tonemap`.
+"""
 
 from __future__ import annotations
 
@@ -8,14 +12,21 @@ import numpy as np
 from lumifolia.render.context import park
 from lumifolia.render.shader_units import UNIT_IMAGE
 from lumifolia.render.shaderlib import build_program, set_uniform
+from lumifolia.render.tonemap import DISPLAY_DEFINE, resolve_display
 
 
 class TonemapPass:
-    """Exposure + ACES fit + sRGB into an RGBA8 target (or any framebuffer, e.g. a window)."""
+    """Exposure + display transform + sRGB into an RGBA8 target (or any framebuffer)."""
 
-    def __init__(self, ctx: moderngl.Context):
+    def __init__(self, ctx: moderngl.Context, display: str | None = None):
         self.ctx = ctx
-        self.prog = build_program(ctx, "fullscreen.vert", "tonemap.frag")
+        self.display = resolve_display(display)
+        self.prog = build_program(
+            ctx,
+            "fullscreen.vert",
+            "tonemap.frag",
+            defines={"DISPLAY_TRANSFORM": DISPLAY_DEFINE[self.display]},
+        )
         self.vao = ctx.vertex_array(self.prog, [])
         self._target: tuple[tuple[int, int], moderngl.Texture, moderngl.Framebuffer] | None = None
 
