@@ -38,8 +38,20 @@ def test_missing_file(tmp_path, capsys):
 
 
 def test_truncated_obj_mid_line(tmp_path, capsys):
+    """Cut mid-line: a warning naming the file and the line; what is complete loads."""
     p = _obj(tmp_path, QUAD + "f 1/1 2/2 3/3 4/4\nv 0.5 0.")
-    with pytest.raises(InputFileError, match=r"line 10: vertex needs 3 numbers"):
+    with pytest.warns(PlantWarning, match=r"m.obj: line 10 is cut off \(vertex needs 3 numbers"):
+        m = load_plant(p)
+    assert m.n_triangles == 2
+    assert main(["plant", "info", str(p), "--json"]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["triangles"] == 2 and "line 10" in out.err
+
+
+def test_corrupt_line_inside_an_obj_is_an_error(tmp_path, capsys):
+    """A bad line that is not the last one is corruption, not truncation: an error."""
+    p = _obj(tmp_path, QUAD + "v 0.5 0.\nf 1/1 2/2 3/3 4/4\n")
+    with pytest.raises(InputFileError, match=r"line 9: vertex needs 3 numbers"):
         load_plant(p)
     assert "m.obj" in _cli_fails(capsys, p)
 

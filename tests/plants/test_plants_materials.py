@@ -83,11 +83,15 @@ def test_blend_becomes_mask_at_half(plain_glb):
     assert m.kind == "leaf" and m.double_sided  # alpha → leaf; leaves are two-sided
 
 
-def test_cutout_texture_makes_a_leaf(plain_glb):
-    g, d = plain_glb
+def test_opaque_ignores_the_texture_alpha(plain_glb):
+    """glTF 2.0 §3.9.4: with alphaMode OPAQUE "the alpha value is ignored" — the cut-out
+    texture is drawn solid, so the rules have no alpha to call it a leaf by."""
     m = _patched(plain_glb, "opaque", alphaMode="OPAQUE", doubleSided=False)
-    # texture has a cut-out alpha → the rules still call it a leaf, two-sided, MASK
-    assert m.kind == "leaf" and m.double_sided and m.alpha_mode == "MASK"
+    assert m.alpha_mode == "OPAQUE" and m.color_texture.shape[-1] == 3
+    assert m.kind == "other" and not m.double_sided
+    m = _patched(plain_glb, "mask", alphaMode="MASK", alphaCutoff=0.25, doubleSided=False)
+    assert m.alpha_mode == "MASK" and m.alpha_cutoff == 0.25 and m.color_texture.shape[-1] == 4
+    assert m.kind == "leaf" and m.double_sided  # alpha → leaf; leaves are two-sided
 
 
 def test_khr_extensions(plain_glb):

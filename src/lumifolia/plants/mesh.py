@@ -41,6 +41,7 @@ def make_part(
     tangents: np.ndarray | None = None,
     drop_degenerate: bool = True,
     position_ids: np.ndarray | None = None,
+    uv_missing: np.ndarray | None = None,
 ) -> MeshPart:
     """Validate and complete one material's mesh.
 
@@ -70,9 +71,11 @@ def make_part(
             warn(f"{where}: material {material.name!r}: dropped {int(drop.sum())} degenerate "
                  "triangles")
             f = f[~drop]
+    miss = None if uv_missing is None else np.asarray(uv_missing, bool).reshape(-1)
     if uvs is None:
         warn(f"{where}: material {material.name!r} has no UVs; using a planar projection")
         uv = planar_uvs(pos)
+        miss = np.ones(pos.shape[0], bool)
     else:
         uv = np.asarray(uvs, np.float64)
         if uv.shape != (pos.shape[0], 2):
@@ -91,6 +94,7 @@ def make_part(
         tangents=t.astype(np.float32),
         uvs=uv.astype(np.float32),
         faces=f.astype(np.int32),
+        uv_missing=miss if miss is not None and miss.any() else None,
     )
 
 

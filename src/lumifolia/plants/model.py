@@ -24,6 +24,9 @@ class MeshPart:
     tangents: np.ndarray
     uvs: np.ndarray
     faces: np.ndarray
+    #: (V,) bool: vertices whose UVs the file did not give (a planar projection stands in);
+    #: None when every vertex had UVs. Used by the leaf split (plants/leafsplit.py).
+    uv_missing: np.ndarray | None = None
 
     @property
     def n_vertices(self) -> int:

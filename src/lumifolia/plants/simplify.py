@@ -22,6 +22,7 @@ from dataclasses import replace
 import numpy as np
 
 from lumifolia.errors import LumifoliaError
+from lumifolia.plants.builtin import build_species
 from lumifolia.plants.geometry import triangle_areas
 from lumifolia.plants.mesh import make_part
 from lumifolia.plants.model import MeshPart, PlantModel
@@ -79,8 +80,6 @@ def simplify(model: PlantModel, level: int) -> PlantModel:
         return model
     meta = model.meta
     if meta.get("procedural") and meta.get("species"):
-        from lumifolia.plants.api import build_species
-
         params = dict(meta.get("params", {}))
         params["lod"] = int(params.get("lod", 0)) + level
         out = build_species(meta["species"], meta.get("seed", 0), **params)

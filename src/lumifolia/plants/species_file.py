@@ -20,6 +20,12 @@ roughness = 0.15                   # Schlick r; isotropy, f0 likewise
 translucency = 0.6                 # translucency_color = [r, g, b]
 ```
 
+Two more top-level keys for model files: ``allowed_roots = ["../textures"]`` (folders,
+relative to ``paths``' root, that the model's textures and buffers may lie in besides its own
+folder; see lumifolia.plants.confine) and ``leaf_split = "auto" | "none"`` or a table of
+thresholds (``[leaf_split]``, keys of lumifolia.plants.leafsplit.SplitSettings) for parts whose
+materials do not say which triangles are leaves.
+
 The data root is the ``data_root`` option, else $LUMIFOLIA_DATA, else the ``shared/data``
 folder beside a development checkout (``<checkout>/../shared/data``).
 """
@@ -32,10 +38,12 @@ from importlib import resources
 from pathlib import Path
 
 from lumifolia.errors import InputFileError, LumifoliaError
+from lumifolia.plants.builtin import build_species
 from lumifolia.plants.model import PlantModel
+from lumifolia.plants.modelfile import load_model_file, orient
 
 TOP_KEYS = {"name", "kind", "model", "species", "paths", "up_axis", "scale", "seed", "params",
-            "materials", "description", "license", "recenter"}
+            "materials", "description", "license", "recenter", "allowed_roots", "leaf_split"}
 
 
 def shipped_species_dir() -> Path:
@@ -67,8 +75,6 @@ def default_data_root() -> Path | None:
 def load_species_file(path: str | Path, *, up_axis: str | None = None, scale: float | None = None,
                       data_root: str | Path | None = None, **options) -> PlantModel:
     """Load a species .toml (see the module docstring for the format)."""
-    from lumifolia.plants.api import _orient, build_species, load_model_file
-
     path = Path(path)
     if not path.is_file():
         raise InputFileError(path, "species file not found")
@@ -98,6 +104,9 @@ def load_species_file(path: str | Path, *, up_axis: str | None = None, scale: fl
     if not isinstance(materials, dict) or not all(isinstance(v, dict) for v in materials.values()):
         raise InputFileError(path, "[materials.NAME] tables expected")
     if "species" in doc:
+        for key in ("allowed_roots", "leaf_split"):
+            if key in doc:
+                raise InputFileError(path, f"{key} is for model files, not built-in species")
         params = dict(doc.get("params", {}))
         params.update({k: v for k, v in options.items() if k not in ("recenter",)})
         seed = params.pop("seed", doc.get("seed", 0))
@@ -109,15 +118,28 @@ def load_species_file(path: str | Path, *, up_axis: str | None = None, scale: fl
                 if p.material.name in materials:
                     apply_overrides(p.material, materials[p.material.name], base_dir=root,
                                     max_size=1024, where=path)
-        model = _orient(model, ua, sc, recenter_model=False)
+        model = orient(model, ua, sc, recenter_model=False)
     else:
         model_path = Path(doc["model"]).expanduser()
         if not model_path.is_absolute():
             model_path = root / model_path
         opts = dict(options)
         opts.setdefault("recenter", bool(doc.get("recenter", True)))
+        if "allowed_roots" in doc:
+            roots = doc["allowed_roots"]
+            if not isinstance(roots, list) or not all(isinstance(r, str) for r in roots):
+                raise InputFileError(path, "allowed_roots must be a list of folder names")
+            opts["allowed_roots"] = [_under(root, r) for r in roots] + list(
+                opts.get("allowed_roots", ()))
+        if "leaf_split" in doc:
+            opts.setdefault("leaf_split", doc["leaf_split"])
         model = load_model_file(model_path, up_axis=ua, scale=sc, material_overrides=materials,
                                 override_base=root, **opts)
     model.name = str(doc.get("name", path.stem))
     model.meta.update(species_file=str(path), kind=doc.get("kind", model.meta.get("kind")))
     return model
+
+
+def _under(root: Path, p: str) -> Path:
+    q = Path(p).expanduser()
+    return q if q.is_absolute() else root / q

@@ -38,8 +38,19 @@ def decode_texture(
 
     from PIL import Image
 
+    from lumifolia.limits import check_limit
+
     try:
-        with Image.open(io.BytesIO(source) if isinstance(source, bytes) else source) as im:
+        im = Image.open(io.BytesIO(source) if isinstance(source, bytes) else source)
+    except Image.DecompressionBombError as exc:  # over PIL's own cap, before ours is asked
+        raise InputFileError(name, f"image too large to decode ({exc})") from None
+    except Exception as exc:  # PIL raises many types (OSError, SyntaxError, ...) for bad data
+        raise InputFileError(name, f"cannot read image ({exc})") from None
+    with im:
+        # the header's size, before a single pixel is decoded (issue 16: bounded memory)
+        check_limit("texture_pixels", im.size[0] * im.size[1], f"{name} ({im.size[0]}×"
+                    f"{im.size[1]})")
+        try:
             im.load()
             has_alpha = im.mode in ("RGBA", "LA", "PA") or "transparency" in im.info
             im = im.convert("RGBA" if has_alpha else "RGB")
@@ -48,8 +59,8 @@ def decode_texture(
                 im = im.resize((max(1, round(im.size[0] * s)), max(1, round(im.size[1] * s))),
                                Image.LANCZOS)
             a = np.asarray(im, np.float32) / 255.0
-    except Exception as exc:  # PIL raises many types (OSError, SyntaxError, ...) for corrupt data
-        raise InputFileError(name, f"cannot read image ({exc})") from None
+        except Exception as exc:  # PIL raises many types for corrupt data
+            raise InputFileError(name, f"cannot read image ({exc})") from None
     out = a.copy()
     if srgb:
         out[..., :3] = srgb_to_linear(a[..., :3])
