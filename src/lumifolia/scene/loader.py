@@ -16,7 +16,7 @@ import numpy as np
 from lumifolia.errors import InputFileError, LumifoliaError
 from lumifolia.plants.model import PlantModel
 from lumifolia.scene.placement import instance_transforms, poisson_disk
-from lumifolia.scene.schema import Validator
+from lumifolia.scene.schema import Validator, fmt_path
 from lumifolia.scene.types import Camera, PlacedSpecies, Scene, Terrain
 from lumifolia.sky.types import SkyLight, Sun
 
@@ -437,7 +437,7 @@ def _region_mask(v: Validator, g: dict, gp: tuple, xz: np.ndarray) -> np.ndarray
 
 
 def _generate(
-    v: Validator, g: dict, gp: tuple, terrain: Terrain, species: dict, placed: list
+    v: Validator, g: dict, gp: tuple, terrain: Terrain, species: dict, placed: list, before: int = 0
 ) -> dict:
     from scipy.spatial import cKDTree
 
@@ -496,6 +496,26 @@ def _generate(
         want = int(round(v.get(g, gp, "density", float, low=0.0) * area))
     else:
         want = v.get(g, gp, "count", int, None, low=0)
+    from lumifolia.limits import check_limit
+
+    key = "density" if "density" in g else "count"
+    if want is not None:
+        check_limit(
+            "instances",
+            before + want,
+            f"{v.path}: line {v.finder.line_of(gp + (key,))}: {fmt_path(gp + (key,))}",
+        )
+    # The densest packing of discs of diameter `spacing` (hexagonal) bounds what can fit:
+    # refuse before placing rather than place fewer than asked.
+    fit = 2.0 / np.sqrt(3.0) * area / (spacing * spacing) + 4 * np.sqrt(area) / spacing + 4
+    if want is not None and want > fit:
+        raise v.error(
+            gp + (key,),
+            f"{want:,} instances cannot fit {area:,.0f} m² at spacing {spacing:g} m "
+            f"(at most ≈{int(fit):,}): lower {key} or spacing",
+        )
+    if want is None:
+        check_limit("instances", before + fit * 0.7, f"{v.path}: {fmt_path(gp)} (fills the region)")
     prev = np.concatenate(placed) if (clearance > 0 and placed) else None
 
     def place(target: int | None) -> np.ndarray:
@@ -517,6 +537,12 @@ def _generate(
     if want is not None and len(pts) < want:
         pts = place(None)
     rng = np.random.default_rng(seed + 1_000_003)
+    if key == "count" and want is not None and len(pts) < want:
+        raise v.error(
+            gp + ("count",),
+            f"only {len(pts):,} of {want:,} instances fit (spacing {spacing:g} m, region, slope "
+            "and clearance): lower count or spacing",
+        )
     if want is not None and want < len(pts):
         pts = pts[rng.permutation(len(pts))[:want]]
     sc = g.get("scale", [1.0, 1.0])
@@ -536,14 +562,20 @@ def _generate(
 
 
 def _instances(
-    v: Validator, t: dict, base: Path, terrain: Terrain | None, species: dict
+    v: Validator, t: dict, base: Path, terrain: Terrain | None, species: dict, stats: list
 ) -> dict[str, list]:
+    from lumifolia.limits import check_limit
+    from lumifolia.scene.survey import survey_block
+
     p = ("instances",)
-    v.check_keys(t, p, {"table", "generate"})
+    v.check_keys(t, p, {"table", "generate", "survey"})
     per: dict[str, list] = {name: [] for name in species}
     placed: list[np.ndarray] = []
+    total = [0]
 
     def add(block: dict, where: tuple, table_path: Path | None = None) -> None:
+        total[0] += len(block["x"])
+        check_limit("instances", total[0], f"{v.path}: {fmt_path(where)}")
         x, z = np.asarray(block["x"], float), np.asarray(block["z"], float)
         if terrain is not None:
             y = terrain.height_at(x, z)
@@ -571,7 +603,7 @@ def _instances(
                     )
                 raise v.error(where, f"unknown species {name!r}")
             sel = names == name
-            base_scale = species[name][1]["scale"]
+            base_scale = 1.0 if block.get("absolute_scale") else species[name][1]["scale"]
             m = instance_transforms(
                 x[sel],
                 y[sel],
@@ -592,7 +624,15 @@ def _instances(
             raise v.error(gp, "expected a table")
         if terrain is None:
             raise v.error(gp, "generated instances need a [terrain]")
-        add(_generate(v, g, gp, terrain, species, placed), gp)
+        add(_generate(v, g, gp, terrain, species, placed, total[0]), gp)
+    surveys = v.get(t, p, "survey", list, [])
+    for i, g in enumerate(surveys):
+        gp = p + ("survey", i)
+        if not isinstance(g, dict):
+            raise v.error(gp, "expected a table")
+        block, st = survey_block(v, g, gp, base, terrain, species)
+        add(block, gp)
+        stats.append(st)
     return per
 
 
@@ -668,7 +708,8 @@ def load_scene(
     terrain = _terrain(v, v.get(doc, (), "terrain", dict), base) if "terrain" in doc else None
     sky = _sky(v, v.get(doc, (), "sky", dict), base, sky_loader, terrain)
     species = _species(v, v.get(doc, (), "species", dict), base, model_loader)
-    per = _instances(v, v.get(doc, (), "instances", dict, {}), base, terrain, species)
+    survey_stats: list[dict] = []
+    per = _instances(v, v.get(doc, (), "instances", dict, {}), base, terrain, species, survey_stats)
     cams = _cameras(v, v.get(doc, (), "cameras", dict, {}), terrain)
     placed = []
     opacities = {}
@@ -690,6 +731,7 @@ def load_scene(
             "proxy_opacity": opacities,
             "species_specs": {k: e["spec"] for k, (_, e) in species.items()},
             "file_hash": _file_hash(text),
+            "survey": survey_stats,
         },
     )
 

@@ -53,6 +53,8 @@ def open_raster(path: str | Path, what: str = "raster") -> Iterator:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            # rasterio 1.4's own calls into affine ("use @ instead of *"): not ours to fix
+            warnings.filterwarnings("ignore", "Use `@` matmul", PendingDeprecationWarning)
             with rasterio.open(path) as src:
                 yield src
     except InputFileError:
@@ -257,7 +259,7 @@ def drape(
     Returns (texture (H, W, 3) float32, covered (H, W) bool, stats).
     """
     from rasterio.enums import Resampling
-    from rasterio.transform import from_bounds
+    from rasterio.transform import Affine
     from rasterio.warp import calculate_default_transform, reproject
 
     path = Path(path)
@@ -290,7 +292,8 @@ def drape(
         w = max(int(math.ceil((east - west) / res)), 2)
         h = max(int(math.ceil((north - south) / res)), 2)
         check_limit("texture_pixels", w * h, f"{path} (draped at {res:g} m per texel)")
-        dst_t = from_bounds(west, south, east, north, w, h)
+        # (rasterio's from_bounds warns inside affine; the same transform written out)
+        dst_t = Affine((east - west) / w, 0.0, west, 0.0, -(north - south) / h, north)
         shrink = res > 1.5 * abs(src.transform.a)
         if legend is not None:
             dst = np.zeros((h, w), np.int64)
