@@ -4,7 +4,16 @@ Measures total seconds, whole-run rays/s against plain Embree on a sample of the
 rays in the same run, peak memory; then the SH-order study (irradiance error vs
 storage on real skies) and the compression errors (float16, clustered PCA).
 
-    python benchmarks/bench_prt.py [main|orders|compression|all] [--out results.json]
+``models``: the speed table over models (opaque 34k-vertex conifer at order 4 / 256
+directions, the broadleaf cut-out at order 5 / 1024, Quaternius Birch_1 and Tree_3, the
+euro beech). Each (model, code version) runs in a fresh subprocess: the whole
+``run_transfer`` call (cold: the first in the process, Numba's one-time kernel load included;
+warm: a second call), then plain Embree (``EmbreeScene.run``, 2 threads) on the same rays in
+the same process. ``--old SRC`` adds the code at SRC (e.g. a ``git worktree`` of an older
+commit, its ``src`` folder) side by side, alternating old/new per model.
+
+    python benchmarks/bench_prt.py [main|orders|compression|models|all] [--out results.json]
+    python benchmarks/bench_prt.py models --old /tmp/prt_old/src [--models conifer_opaque,...]
 """
 
 from __future__ import annotations
@@ -117,26 +126,10 @@ def bench_orders(max_order: int = 8, blocks: int = 8, block: int = 256) -> dict:
     The order-n transfer is exactly the first n² coefficients of the order-8 one (same rays),
     so one order-8 pass over a sample of vertices gives every order.
     """
-    from lumifolia import sh
     from lumifolia.transfer import compute as C
-    from lumifolia.transfer.directions import fibonacci_sphere, random_rotations
-    from lumifolia.transfer.geometry import flatten
-    from lumifolia.transfer.raycast import caster_for_mesh
 
-    mesh = flatten(_load())
-    base = fibonacci_sphere(1024)
-    ctx = C._Context(
-        mesh=mesh,
-        caster=caster_for_mesh(mesh),
-        order=max_order,
-        samples=1024,
-        seed=0,
-        interpolation="stochastic",
-        base=base.astype(np.float32),
-        ybase=sh.eval_basis(base, max_order).astype(np.float32),
-        rotations=random_rotations(mesh.n_vertices, 0),
-        eps=C.OFFSET_FRACTION * mesh.scale,
-    )
+    ctx = C._make_context(_load(), max_order, 1024, 0, "stochastic")
+    mesh = ctx.mesh
     starts = np.linspace(0, mesh.n_vertices - block, blocks).astype(int)
     t = np.concatenate([C._trace_chunk(ctx, a, a + block)["shadowed"] for a in starts])
     sides = np.concatenate(
@@ -219,11 +212,171 @@ def bench_compression(path: Path) -> dict:
     return out
 
 
+# name → (how to load it, order, directions); bounces 2, stochastic interpolation everywhere.
+MODELS = {
+    "conifer_opaque": ("conifer, leaves opaque", 4, 256),
+    "broadleaf_cutout": (f"broadleaf (leaf_density={LEAF_DENSITY}), cut-out leaves", 5, 1024),
+    "quaternius_birch_1": ("quaternius_birch_1", 5, 1024),
+    "quaternius_tree_3": ("quaternius_tree_3", 5, 1024),
+    "euro_beech": ("euro_beech", 5, 1024),
+}
+
+
+def load_bench_model(name: str):
+    """The benchmark's models, built with the current code (children get them pickled)."""
+    import dataclasses
+
+    from lumifolia.plants import build_species, load_plant
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if name == "conifer_opaque":
+            m = build_species("conifer")
+            opaque = [dataclasses.replace(p.material, alpha_mode="OPAQUE") for p in m.parts]
+            parts = [dataclasses.replace(p, material=q) for p, q in zip(m.parts, opaque)]
+            return dataclasses.replace(m, name="conifer_opaque", parts=parts)
+        if name == "broadleaf_cutout":
+            return _load()
+        return load_plant(name)
+
+
+def _raw_embree(model, order: int, samples: int, max_rays: int = 12_000_000) -> dict:
+    """Plain Embree closest hit on the run's own rays (or an even sample of its chunks), with
+    two threads over 262k-ray batches, as ``RayCaster.intersect_raw`` does: the reference rate.
+    The rays come from the code version under test (``compute._chunk_rays``)."""
+    from lumifolia.transfer import compute as C
+
+    ctx = C._make_context(model, order, samples, 0, "stochastic")
+    nv = ctx.mesh.n_vertices
+    cv = max(1, C.CHUNK_DIRECTIONS // samples)
+    chunks = [(a, min(a + cv, nv)) for a in range(0, nv, cv)]
+    est = nv * samples
+    step = max(1, int(np.ceil(est / max_rays)))
+    ctx.caster.intersect_raw(ctx.base[:1], ctx.base[:1])  # BVH built before the clock
+    rays = 0
+    wall = cpu = 0.0
+    for a, b in chunks[::step]:
+        _, _, o, d, _ = C._chunk_rays(ctx, a, b)
+        c0, t0 = time.process_time(), time.perf_counter()
+        ctx.caster.intersect_raw(o, d, threads=2)
+        wall += time.perf_counter() - t0
+        cpu += time.process_time() - c0
+        rays += o.shape[0]
+    return {"rays": rays, "wall": wall, "cpu": cpu, "sampled_chunks": f"1 in {step}"}
+
+
+def bench_one(pickled: Path, order: int, samples: int) -> dict:
+    """One model with the code on sys.path (run in a fresh subprocess by bench_models).
+
+    A second (warm) run only where it is short (under ~40M rays): on big runs the one-time
+    costs do not count."""
+    import pickle
+
+    from lumifolia.transfer import run_transfer
+
+    model = pickle.loads(pickled.read_bytes())
+    warm = model.n_vertices * samples < 40_000_000
+    out: dict = {"vertices": model.n_vertices, "triangles": model.n_triangles}
+    runs = ("cold", "warm") if warm else ("cold",)
+    for label in runs:
+        load0 = os.getloadavg()[0]
+        c0, t0 = time.process_time(), time.perf_counter()
+        run = run_transfer(
+            model, order=order, samples=samples, bounces=2, use_cache=False, progress=False
+        )
+        out[label] = {
+            "wall": time.perf_counter() - t0,
+            "cpu": time.process_time() - c0,
+            "rays": run.rays,
+            "timings": {k: float(v) for k, v in run.timings.items()},
+            "load": load0,
+        }
+        keep = run.transfer
+    raw = _raw_embree(model, order, samples)
+    out["raw"] = raw
+    raw_wall_rate, raw_cpu_rate = raw["rays"] / raw["wall"], raw["rays"] / raw["cpu"]
+    for label in runs:
+        r = out[label]
+        r["ratio_wall"] = r["rays"] / r["wall"] / raw_wall_rate
+        r["ratio_cpu"] = r["rays"] / r["cpu"] / raw_cpu_rate
+    out["raw_rays_per_second"] = raw_wall_rate
+    out["checksum"] = [
+        float(np.abs(keep.shadowed).astype(np.float64).sum()),
+        float(np.abs(keep.interreflected).astype(np.float64).sum()),
+    ]
+    out["load_end"] = os.getloadavg()[0]
+    return out
+
+
+def bench_models(names: list[str], old_src: str | None) -> dict:
+    import pickle
+    import subprocess
+    import tempfile
+
+    versions = [("new", str(ROOT / "src"))] + ([("old", old_src)] if old_src else [])
+    tmp = Path(tempfile.mkdtemp(prefix="bench_prt_"))
+    # Compile each version's kernels once (a cached load is what a user's run sees).
+    for _, src in versions:
+        subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                "import numpy as np; from lumifolia.transfer import kernels;"
+                "kernels.map_to_parent(np.zeros(1, np.int32) - 1, np.zeros(1, np.float32),"
+                "np.zeros(1, np.float32), np.zeros(1, np.int32), np.zeros((1, 6), np.float32))",
+            ],
+            env={**os.environ, "PYTHONPATH": src},
+            check=True,
+        )
+    table: dict = {}
+    for name in names:
+        what, order, samples = MODELS[name]
+        f = tmp / f"{name}.pkl"
+        f.write_bytes(pickle.dumps(load_bench_model(name)))
+        table[name] = {"model": what, "order": order, "samples": samples}
+        # Alternate the version order per model, so a load change between runs hits both.
+        order_v = versions if len(table) % 2 else versions[::-1]
+        for label, src in order_v:
+            print(f"{name}: {label} code ...", file=sys.stderr)
+            res = subprocess.run(
+                [sys.executable, __file__, "_one", str(f), str(order), str(samples)],
+                env={**os.environ, "PYTHONPATH": src},
+                capture_output=True,
+                text=True,
+            )
+            if res.returncode != 0:
+                raise SystemExit(f"{name} ({label}): {res.stderr[-2000:]}")
+            table[name][label] = json.loads(res.stdout)
+            r = table[name][label]
+            print(
+                f"  cold {r['cold']['wall']:.2f} s wall, ratio {r['cold']['ratio_wall']:.3f} wall "
+                f"{r['cold']['ratio_cpu']:.3f} cpu"
+                + (
+                    f"; warm {r['warm']['wall']:.2f} s, ratio {r['warm']['ratio_wall']:.3f} / "
+                    f"{r['warm']['ratio_cpu']:.3f}"
+                    if "warm" in r
+                    else ""
+                ),
+                file=sys.stderr,
+            )
+        f.unlink()
+    return table
+
+
 def main() -> None:
+    if len(sys.argv) > 1 and sys.argv[1] == "_one":
+        p, order, samples = Path(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+        print(json.dumps(bench_one(p, order, samples)))
+        return
     ap = argparse.ArgumentParser()
     ap.add_argument(
-        "part", nargs="?", default="all", choices=("main", "orders", "compression", "all")
+        "part",
+        nargs="?",
+        default="all",
+        choices=("main", "orders", "compression", "models", "all"),
     )
+    ap.add_argument("--models", default=",".join(MODELS), help="models: comma-separated names")
+    ap.add_argument("--old", default=None, help="models: src folder of the code to compare with")
     ap.add_argument("--interpolation", default="stochastic")
     ap.add_argument("--keep", default=str(Path(os.environ.get("TMPDIR", "/tmp")) / "bench_prt.npz"))
     ap.add_argument("--out", default=None)
@@ -238,6 +391,8 @@ def main() -> None:
             args.interpolation, Path(args.keep), args.samples, not args.no_crop
         )
         print(json.dumps(res["main"], indent=1), file=sys.stderr)
+    if args.part in ("models", "all"):
+        res["models"] = bench_models(args.models.split(","), args.old)
     if args.part in ("orders", "all"):
         res["orders"] = bench_orders()
         print(json.dumps(res["orders"], indent=1), file=sys.stderr)

@@ -23,6 +23,7 @@ Barycentric map: (u, v) on input face ``parent[i]`` = bary_map[i, 0:2] + u'·bar
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -105,6 +106,14 @@ def _enclosing(poly: np.ndarray, k: int) -> np.ndarray:
         p[best] = best_x
         del p[(best + 1) % n]
     return np.array(p)
+
+
+# Crops made in this process, by (mask digest, mask shape, rounded UV triangle, polygon size):
+# the levels of one species and the species sharing a leaf texture reuse them (a few ms each
+# in numpy, most of a small plant's setup).
+_FAN_MEMO: dict = {}
+_FAN_MEMO_SIZE = 1 << 16
+_MISSING = object()
 
 
 def _crop_polygon(tri_uv: np.ndarray, mask: np.ndarray, k: int):
@@ -193,10 +202,21 @@ def crop_cutout_faces(
     )
     inverse = inverse.reshape(-1)
     fans: dict[int, np.ndarray | None] = {}
+    digests: dict[int, bytes] = {}
     for j in np.argsort(-counts, kind="stable")[:MAX_DISTINCT]:
         if keys[j, 0] < 0:
             continue
-        fans[int(j)] = _crop_polygon(fuv[first[j]], masks[int(keys[j, 0])], max_vertices)
+        mi = int(keys[j, 0])
+        if mi not in digests:
+            digests[mi] = hashlib.blake2b(np.packbits(masks[mi]).tobytes(), digest_size=16).digest()
+        memo_key = (digests[mi], masks[mi].shape, keys[j, 1:].tobytes(), int(max_vertices))
+        fan = _FAN_MEMO.get(memo_key, _MISSING)
+        if fan is _MISSING:
+            fan = _crop_polygon(fuv[first[j]], masks[mi], max_vertices)
+            if len(_FAN_MEMO) >= _FAN_MEMO_SIZE:
+                _FAN_MEMO.clear()
+            _FAN_MEMO[memo_key] = fan
+        fans[int(j)] = fan
 
     whole = np.ones(fcs.shape[0], bool)
     new_pos, new_uv, new_fm, parent, bmap = [], [], [], [], []

@@ -47,6 +47,18 @@ def operator(
     )
 
 
+def operator_from_rows(
+    row_counts: np.ndarray, cols: np.ndarray, vals: np.ndarray, n_vertices: int
+) -> sp.csr_matrix:
+    """W from its CSR row lengths (2V,) and the entries in row order (no sort, no row array)."""
+    n = 2 * int(n_vertices)
+    indptr = np.zeros(n + 1, np.int64)
+    np.cumsum(np.asarray(row_counts, np.int64), out=indptr[1:])
+    return sp.csr_matrix(
+        (np.asarray(vals, np.float32), np.asarray(cols, np.int32), indptr), shape=(n, n)
+    )
+
+
 def outgoing(transfer: np.ndarray, albedo: np.ndarray, transmittance: np.ndarray) -> np.ndarray:
     """O[v, s] = ρ_v/π T[v, s] + τ_v/π T[v, 1-s].
 

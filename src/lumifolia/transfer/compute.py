@@ -19,6 +19,7 @@ Pipeline (see docs/prt.md for the maths and the measurements):
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -157,12 +158,12 @@ def _trace_chunk(ctx: _Context, a: int, b: int, measure_raw: bool = False) -> di
     row, direction, o, d, cos = _chunk_rays(ctx, a, b)
     hits = ctx.caster.intersect(o, d, threads=1)
     raw = _time_raw(ctx, o, d) if measure_raw else {}
-    s, vc = ctx.samples, b - a
-    acc = np.zeros(vc * 2 * s, np.float32)
+    vc = b - a
+    tb = np.zeros((2 * vc, ctx.ybase.shape[1]), np.float64)  # base-frame coefficients
     per_hit = 1 if ctx.interpolation == "stochastic" else 3
     cap = per_hit * int(o.shape[0])
-    rows, cols = np.empty(cap, np.int32), np.empty(cap, np.int32)
-    vals = np.empty(cap, np.float32)
+    row_counts = np.empty(2 * vc, np.int32)
+    cols, vals = np.empty(cap, np.int32), np.empty(cap, np.float32)
     n = kernels.shadow_and_records(
         row,
         direction,
@@ -171,24 +172,24 @@ def _trace_chunk(ctx: _Context, a: int, b: int, measure_raw: bool = False) -> di
         hits.prim,
         hits.u,
         hits.v,
-        s,
+        ctx.ybase,
         a,
         ctx.mesh.face_normals,
         ctx.mesh.faces,
         kernels.seed_mix(ctx.seed),
         ctx.interpolation == "stochastic",
-        acc,
-        rows,
+        tb,
+        row_counts,
         cols,
         vals,
     )
-    tb = (acc.reshape(vc * 2, s) @ ctx.ybase).reshape(vc, 2, -1)  # base-frame coefficients
     # Vertex v's directions are R_v d_k, so its coefficients are D(R_v) · (base-frame ones).
-    shadowed = sh.rotate(tb.transpose(0, 2, 1), ctx.rotations[a:b]).transpose(0, 2, 1)
+    shadowed = sh.rotate(tb.reshape(vc, 2, -1).transpose(0, 2, 1), ctx.rotations[a:b])
+    shadowed = shadowed.transpose(0, 2, 1)
     shadowed[~ctx.mesh.two_sided[a:b], 1] = 0.0
     return {
         "shadowed": shadowed.astype(np.float32),
-        "rows": rows[:n].copy(),
+        "row_counts": row_counts,
         "cols": cols[:n].copy(),
         "vals": vals[:n].copy(),
         "rays": np.array(o.shape[0], np.int64),
@@ -197,11 +198,42 @@ def _trace_chunk(ctx: _Context, a: int, b: int, measure_raw: bool = False) -> di
     }
 
 
+CHUNK_KEYS = ("shadowed", "row_counts", "cols", "vals", "rays", "hits")
+
+
 def _operator_from_chunks(parts: list[dict], n_vertices: int):
-    """The bounce operator W from the chunks' hit records (in chunk order, so rows stay sorted)."""
-    return bounce.operator(
-        *(np.concatenate([p[k] for p in parts]) for k in ("rows", "cols", "vals")), n_vertices
+    """The bounce operator W from the chunks' hit records (chunks in vertex order: each chunk's
+    entries are its rows' entries in row order, so they concatenate into CSR as they are)."""
+    return bounce.operator_from_rows(
+        np.concatenate([p["row_counts"] for p in parts]),
+        np.concatenate([p["cols"] for p in parts]),
+        np.concatenate([p["vals"] for p in parts]),
+        n_vertices,
     )
+
+
+def _chunks(
+    mesh: FlatMesh, samples: int, threads: int, chunk_vertices: int | None = None
+) -> list[tuple[int, int]]:
+    """Vertex ranges of about equal ray counts (bark traces half a sphere, leaves all of it).
+
+    At most ~2M rays a chunk (measured: 0.5M chunks cost ~20 % more CPU on the broadleaf, per-
+    chunk work), and at least 8 chunks a thread, so both cores stay busy to the end on small
+    plants and a slow chunk (another process on the core) does not leave the other idle long.
+    """
+    nv = mesh.n_vertices
+    if chunk_vertices:
+        cv = max(1, int(chunk_vertices))
+        return [(a, min(a + cv, nv)) for a in range(0, nv, cv)]
+    per_vertex = np.where(mesh.two_sided, 2, 1).astype(np.int64)  # in half-spheres
+    cum = np.cumsum(per_vertex)
+    total = int(cum[-1])
+    half = max(1, samples // 2)
+    target = min(CHUNK_DIRECTIONS // half, -(-total // (8 * max(1, threads))))
+    target = max(1, target, (1 << 16) // half)  # ≥ 64k rays: per-chunk costs stay small
+    cuts = np.searchsorted(cum, np.arange(target, total, target), side="left") + 1
+    bounds = np.unique(np.concatenate([[0], cuts, [nv]]))
+    return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
 def _validate(order: int, samples: int, bounces: int, interpolation: str) -> None:
@@ -264,6 +296,10 @@ def run_transfer(
 
     timings: dict = {}
     t0, c0 = time.perf_counter(), time.process_time()
+    # Load the compiled kernels beside the setup below (Embree's BVH build and numpy release the
+    # GIL): their one-time ~0.5 s otherwise dominates a small plant's run.
+    warm = threading.Thread(target=kernels.warm_up, daemon=True)
+    warm.start()
     ctx = _make_context(
         model,
         order,
@@ -275,18 +311,13 @@ def run_transfer(
         alpha_crop=alpha_crop,
     )
     mesh, caster = ctx.mesh, ctx.caster
+    caster.intersect_raw(ctx.base[:1], ctx.base[:1])  # Embree builds the BVH on the first ray
+    warm.join()
     timings["setup"] = time.perf_counter() - t0
     timings["setup_cpu"] = time.process_time() - c0
 
     nv = mesh.n_vertices
-    # ~2M directions a chunk (measured: 0.5M costs ~20 % more CPU in all, per-chunk work), and at
-    # least 4 chunks a thread so both cores stay busy on small plants.
-    cv = (
-        int(chunk_vertices)
-        if chunk_vertices
-        else max(1, min(CHUNK_DIRECTIONS // int(samples), -(-nv // (4 * max(1, threads)))))
-    )
-    chunks = [(a, min(a + cv, nv)) for a in range(0, nv, cv)]
+    chunks = _chunks(mesh, int(samples), threads, chunk_vertices)
     pdir = store.partial_dir(cdir, digest) if use_cache else None
     results: dict[int, dict] = {}
     if pdir is not None and pdir.is_dir():
@@ -294,9 +325,13 @@ def run_transfer(
             f = pdir / f"chunk_{i:05d}_{a}_{b}.npz"
             if f.is_file():
                 try:
-                    results[i] = load_npz(f)
+                    got = load_npz(f)
+                    if all(k in got for k in CHUNK_KEYS):
+                        results[i] = got
+                        continue
                 except Exception:
-                    f.unlink(missing_ok=True)  # damaged: trace it again
+                    pass
+                f.unlink(missing_ok=True)  # damaged or of an older layout: trace it again
     resumed = len(results)
 
     # The raw Embree rate is taken on the rays of ~1 chunk in 16, spread over the run (the same

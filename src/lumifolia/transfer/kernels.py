@@ -132,36 +132,48 @@ def shadow_and_records(
     prim,
     u,
     v,
-    samples,
+    ybase,
     first_vertex,
     face_normals,
     faces,
     seed_mix,
     stochastic,
-    acc,
-    rows,
+    shadow,
+    row_counts,
     cols,
     vals,
 ):
     """One pass over a chunk's traced rays.
 
-    Escaped rays add their weight (4π/S)|n·ω| to acc[(2·vertex + side)·S + direction] (the
-    shadowed sum, projected by the caller). Hit rays become entries of the bounce operator:
-    row 2·vertex + side (global), column 2·q + side of q the ray arrives at, value the weight —
-    one corner q picked with probability β (stochastic) or all three weighted by β. Entries
-    come out sorted by row (a counting sort over the chunk's rows). Returns the entry count.
+    Escaped rays add (4π/S)|n·ω| y(ω_k) to shadow[2·vertex + side] (the shadowed term in the
+    base frame, float64; ybase (S, n²) holds y of the base directions). Summing here instead
+    of scattering the weights into a (2Vc × S) table and projecting it with a BLAS product
+    does n² adds per escaped ray only, and keeps multithreaded OpenBLAS (whose idle threads
+    spin after every call) out of the worker threads.
+
+    Hit rays become entries of the bounce operator: column 2·q + side of q the ray arrives at,
+    value the weight — one corner q picked with probability β (stochastic) or all three
+    weighted by β. Entries come out sorted by row (a counting sort over the chunk's rows);
+    row_counts[r] receives the number of entries of local row r (the CSR row lengths).
+    Returns the entry count.
     """
-    s = samples
+    s = ybase.shape[0]
+    nc = ybase.shape[1]
     weight = 4.0 * np.pi / s
-    n_rows = acc.shape[0] // s
+    n_rows = shadow.shape[0]
     counts = np.zeros(n_rows + 1, np.int64)
     per_hit = 1 if stochastic else 3
     for i in range(row.shape[0]):
+        r = row[i]
         if prim[i] < 0:
-            acc[row[i] * s + direction[i]] = weight * cosabs[i]
+            w = weight * cosabs[i]
+            k = direction[i]
+            for j in range(nc):
+                shadow[r, j] += w * ybase[k, j]
         else:
-            counts[row[i] + 1] += per_hit
+            counts[r + 1] += per_hit
     for r in range(n_rows):
+        row_counts[r] = counts[r + 1]
         counts[r + 1] += counts[r]
     # counts[r] is now where row r's entries start; counts[n_rows] the total (kept to the end).
     for i in range(row.shape[0]):
@@ -179,20 +191,80 @@ def shadow_and_records(
             else 0
         )
         w = weight * cosabs[i]
-        grow = 2 * first_vertex + lr
         if stochastic:
             key = np.uint64(first_vertex + (lr >> 1)) * np.uint64(s) + np.uint64(direction[i])
-            r = _splitmix_uniform(key, seed_mix)
+            rr = _splitmix_uniform(key, seed_mix)
             b0 = 1.0 - u[i] - v[i]
-            j = 0 if r < b0 else (1 if r < b0 + u[i] else 2)
-            rows[at] = grow
+            j = 0 if rr < b0 else (1 if rr < b0 + u[i] else 2)
             cols[at] = 2 * faces[f, j] + sq
             vals[at] = w
         else:
             b1, b2 = np.float64(u[i]), np.float64(v[i])
             for j in range(3):
-                rows[at + j] = grow
                 cols[at + j] = 2 * faces[f, j] + sq
                 vals[at + j] = w * (1.0 - b1 - b2 if j == 0 else (b1 if j == 1 else b2))
         counts[lr] = at + per_hit
     return counts[n_rows]
+
+
+_warm = False
+
+
+def warm_up() -> None:
+    """Call every kernel once on one-element arrays: loads them from Numba's cache (or compiles).
+
+    The first call of the first kernel in a process costs ~0.5 s (Numba builds its typing and
+    target registries; most of it imports). run_transfer does this in a thread beside its own
+    setup (hashing, cropping, the Embree BVH), so a small plant does not pay it after.
+    """
+    global _warm
+    if _warm:
+        return
+    i1, f1 = np.zeros(1, np.int32), np.zeros(1, np.float32)
+    f3, f33 = np.zeros((1, 3), np.float32), np.zeros((1, 3, 3), np.float32)
+    make_rays(
+        f33,
+        f3,
+        f3,
+        np.zeros((1, 2, 3), np.float32),
+        np.zeros(1, bool),
+        np.float32(0),
+        f3.copy(),
+        f3.copy(),
+        i1.copy(),
+        i1.copy(),
+        f1.copy(),
+    )
+    miss = np.full(1, -1, np.int32)
+    transparent(
+        miss,
+        f1,
+        f1,
+        np.zeros(1, bool),
+        np.zeros((1, 6), np.float32),
+        np.ones((1, 3), np.int32),
+        np.ones(1, bool),
+        np.zeros(1, bool),
+    )
+    map_to_parent(miss, f1.copy(), f1.copy(), i1, np.zeros((1, 6), np.float32))
+    for stochastic in (True, False):
+        shadow_and_records(
+            i1,
+            i1,
+            f1,
+            f3,
+            miss,
+            f1,
+            f1,
+            np.zeros((1, 1), np.float32),
+            0,
+            f3,
+            np.zeros((1, 3), np.int32),
+            seed_mix(0),
+            stochastic,
+            np.zeros((2, 1)),
+            np.zeros(2, np.int32),
+            i1.copy(),
+            f1.copy(),
+        )
+    _warm = True
