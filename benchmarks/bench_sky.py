@@ -77,8 +77,20 @@ def main() -> None:
 
     print("\n| operation | time |")
     print("|---|---|")
-    t, _ = timed(lambda: physical_sky(sun_elevation_deg=45.0, turbidity=3.0, width=1024), r)
-    print(f"| physical sky 1024×512 (Preetham + Bird + sun disk) | {ms(t)} |")
+    physical_sky(sun_elevation_deg=45.0, width=256, model="hosek")  # Mitsuba variant + JIT
+    for model, label in (
+        ("hosek", "Hosek–Wilkie via Mitsuba sunsky"),
+        ("preetham", "Preetham + Bird"),
+    ):
+        t, _ = timed(
+            lambda m=model: physical_sky(
+                sun_elevation_deg=45.0, turbidity=3.0, width=1024, model=m
+            ),
+            r,
+        )
+        print(f"| physical sky 1024×512 ({label} + sun disk) | {ms(t)} |")
+    t, _ = timed(lambda: physical_sky(sun_elevation_deg=-3.0, width=1024), r)
+    print(f"| physical sky 1024×512, twilight −3° (Hosek–Wilkie horizon sky) | {ms(t)} |")
     t, _ = timed(
         lambda: physical_sky(
             when="2024-06-21T12:00+02:00", latitude=49.4, longitude=8.7, width=1024
@@ -101,7 +113,30 @@ def main() -> None:
     coeffs = sh.project_equirect(res8, 5)
     t, _ = timed(lambda: sh.irradiance(coeffs, normals), r)
     print(f"| SH irradiance, order 5, 100,000 normals | {ms(t)} |")
+    magnitudes()
     print(f"\npython {platform.python_version()}, numpy {np.__version__}")
+
+
+def magnitudes() -> None:
+    """Hosek–Wilkie's sun and sky irradiance against pvlib's Bird, and the twilight values
+    (our W/m² units; lx = 683 · 106.857 / BROADBAND_PER_MITSUBA × the luminance channel)."""
+    from lumifolia.sky import hosek
+
+    lux = 683.0 * hosek.MITSUBA_CIE_Y_INTEGRAL / hosek.BROADBAND_PER_MITSUBA
+    print(
+        "\nT = 3, ground albedo 0.2; W/m² (luminance channel); Bird = pvlib Bird for the same sun\n"
+    )
+    print("| sun elevation | regime | HW DNI | Bird DNI | HW DHI | Bird DHI | HW GHI | GHI in lx |")
+    print("|---|---|---|---|---|---|---|---|")
+    for el in (80, 60, 45, 30, 20, 10, 5, 2, 0.5, 0.01, -0.01, -1, -3, -6, -12, -18):
+        info: dict = {}
+        physical_sky(sun_elevation_deg=el, width=256, details=info)
+        bd = "–" if info["bird_dni"] is None else f"{info['bird_dni']:.1f}"
+        bh = "–" if info["bird_dhi"] is None else f"{info['bird_dhi']:.1f}"
+        print(
+            f"| {el}° | {info['regime']} | {info['dni']:.1f} | {bd} | {info['dhi']:.3g} | {bh} "
+            f"| {info['ghi']:.3g} | {info['ghi'] * lux:.3g} |"
+        )
 
 
 if __name__ == "__main__":

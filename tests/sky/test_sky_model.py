@@ -220,8 +220,8 @@ def test_sh_projection_conserves_energy(el):
 
 def test_captured_clear_sky_has_the_horizon_brightening_hosek_reproduces(real_skies):
     """rustig_koppie (clear, sun 28°): its zenith-angle profile rises ≥ 4× from the zenith to
-    the horizon; Hosek–Wilkie's does too (≥ 4×), Preetham's by < 2× (measured 5.5×, 5.9×,
-    1.5×). Both models' shapes are within RMS ln 0.5 of it at T = 3 (0.39 / 0.40)."""
+    the horizon; Hosek–Wilkie's does too (≥ 4×), Preetham's by < 2× (measured 5.4×, 5.8×,
+    1.5×). Both models' shapes are within RMS ln 0.5 of it at T = 3 (0.38 / 0.40)."""
     from lumifolia.sky.model_compare import compare_sky
 
     r = compare_sky(real_skies["rustig_koppie_puresky_1k.hdr"], width=256)
