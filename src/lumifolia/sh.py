@@ -165,17 +165,24 @@ def project_equirect(image: np.ndarray, order: int, exact: bool = True) -> np.nd
     quadrature is corrected by its Gram matrix, so a band-limited map round-trips to
     its coefficients exactly; for real skies the correction is tiny.
     """
-    img = np.asarray(image, dtype=np.float64)
+    img = np.asarray(image)
     squeeze = img.ndim == 2
     if squeeze:
         img = img[..., None]
-    height, width, _ = img.shape
+    height, width, channels = img.shape
     rows = _row_legendre_factors(height, order)
     trig = _column_trig(width, order)
     omega = mapping.pixel_solid_angles(width, height)[:, 0]
-    # Fourier part per row: F[i, c, a] = Σ_j img[i, j, c] trig[j, a] (one batched BLAS product)
-    fourier = np.matmul(img.transpose(0, 2, 1), trig)
-    coeffs = np.einsum("ia,ica->ac", rows * omega[:, None], fourier)
+    weights = rows * omega[:, None]
+    coeffs = np.zeros((order * order, channels))
+    # c[a, ch] = Σ_i w[i, a] Σ_j img[i, j, ch] trig[j, a]: the row sum is one BLAS product per
+    # block of rows (w_blockᵀ @ block), so only a float64 copy of a block is ever made and
+    # memory does not grow with the map (an 8k sky: 12 bytes a pixel held by the caller only).
+    block = max(1, (1 << 22) // max(width * channels, 1))
+    for r0 in range(0, height, block):
+        part = np.asarray(img[r0 : r0 + block], dtype=np.float64)
+        y = weights[r0 : r0 + block].T @ part.reshape(part.shape[0], width * channels)
+        coeffs += np.einsum("ajc,ja->ac", y.reshape(-1, width, channels), trig)
     if exact:
         coeffs = _equirect_gram_inverse(height, width, order) @ coeffs
     return coeffs[:, 0] if squeeze else coeffs

@@ -233,3 +233,148 @@ def test_unwritable_destination_is_a_user_error(tmp_path):
     for name in ("a.exr", "a.hdr"):
         with pytest.raises(LumifoliaError, match=r"file/a\.(exr|hdr): cannot write"):
             write_hdr(blocker / name, np.ones((4, 8, 3), np.float32))
+
+
+# --- issue 16: sizes from the header, checked before decoding; broken maps refused -----------
+
+
+def _radiance_header(width: int, height: int, extra: bytes = b"") -> bytes:
+    return b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n" + extra + f"\n-Y {height} +X {width}\n".encode()
+
+
+def test_image_size_comes_from_the_header_alone(tmp_path, sky_dir):
+    from lumifolia.sky.hdr_io import image_size
+
+    assert image_size(sky_dir / "quarry_01_1k.hdr") == (1024, 512)
+    p = write_hdr(tmp_path / "a.exr", _gradient(16, 32))
+    assert image_size(p) == (32, 16)
+    # a header claiming 32000×16000 with no pixels after it: the size is still read
+    (tmp_path / "huge.hdr").write_bytes(_radiance_header(32000, 16000))
+    assert image_size(tmp_path / "huge.hdr") == (32000, 16000)
+
+
+def test_huge_sky_is_refused_before_decoding(tmp_path, monkeypatch):
+    import cv2
+
+    p = tmp_path / "huge.hdr"
+    p.write_bytes(_radiance_header(32000, 16000) + b"\x02\x02\x7d\x00" * 1000)
+
+    def no_decode(*a, **k):
+        raise AssertionError("decoded although the header is over the limit")
+
+    monkeypatch.setattr(cv2, "imread", no_decode)
+    with pytest.raises(LumifoliaError) as e:
+        load_hdr(p)
+    msg = str(e.value)
+    assert str(p) in msg and "32000×16000" in msg and "512,000,000 pixels" in msg
+    assert "LUMIFOLIA_MAX_SKY_PIXELS" in msg
+    # the limit is the environment's: 64×32 = 2048 pixels over a limit of 2000
+    monkeypatch.setenv("LUMIFOLIA_MAX_SKY_PIXELS", "2000")
+    write_hdr(tmp_path / "small.exr", _gradient(32, 64))
+    with pytest.raises(
+        LumifoliaError, match="2,048 pixels of a sky map is over the limit of 2,000"
+    ):
+        load_hdr(tmp_path / "small.exr")
+
+
+def test_opencv_decoder_limit_is_a_clear_error(tmp_path, monkeypatch):
+    p = write_hdr(tmp_path / "a.hdr", _gradient(32, 64))
+    monkeypatch.setenv("OPENCV_IO_MAX_IMAGE_PIXELS", "1000")
+    with pytest.raises(InputFileError, match=r"over OpenCV's decoder limit .*OPENCV_IO_MAX_IMAGE"):
+        load_hdr(p)
+
+
+@pytest.mark.parametrize(
+    "body, words",
+    [
+        (b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n" + b"# c\n" * 20000, "does not end within 64 KiB"),
+        (b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n", "truncated Radiance header"),
+        (b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 512", "no resolution line"),
+        (b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y x +X 10\n", "bad Radiance resolution line"),
+        (b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 5 -Y 10\n", "bad Radiance resolution line"),
+        (b"#?RADIANCE\nFORMAT=16-bit_gray\n\n-Y 16 +X 32\n", "unsupported Radiance pixel format"),
+        (b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 0 +X 0\n", "has no pixels"),
+        (_radiance_header(64, 32), "truncated or corrupt Radiance RGBE data"),
+    ],
+)
+def test_bad_radiance_headers_are_input_errors(tmp_path, body, words):
+    p = tmp_path / "bad.hdr"
+    p.write_bytes(body)
+    with pytest.raises(InputFileError, match=words) as e:
+        load_hdr(p)
+    assert str(p) in str(e.value) and "\n" not in str(e.value)
+
+
+def test_truncated_exr_header_is_an_input_error(tmp_path):
+    p = write_hdr(tmp_path / "a.exr", _gradient(16, 32))
+    (tmp_path / "cut.exr").write_bytes(p.read_bytes()[:40])
+    with pytest.raises(InputFileError, match="cut.exr: truncated or corrupt OpenEXR"):
+        load_hdr(tmp_path / "cut.exr")
+
+
+def test_mostly_broken_maps_are_refused_and_a_few_bad_pixels_repaired(tmp_path):
+    img = np.full((32, 64, 3), 2.0, dtype=np.float32)
+    img[5, 7] = np.nan
+    img[6, 63, 1] = np.inf
+    with pytest.warns(SkyDataWarning, match="repaired 1 NaN pixel, 1 infinite pixel"):
+        fixed = validate_sky(img, "few.hdr")
+    assert np.array_equal(fixed, np.full_like(img, 2.0))  # the 3×3 mean of a constant map
+    for frac in (0.02, 1.0):
+        bad = np.full((32, 64, 3), 2.0, dtype=np.float32)
+        bad.reshape(-1, 3)[: int(frac * 32 * 64)] = np.nan
+        with pytest.raises(InputFileError, match=r"NaN or infinite: too many to repair") as e:
+            validate_sky(bad, "broken.exr")
+        assert f"{int(frac * 32 * 64):,} of 2,048 pixels" in str(e.value)
+    # through the file loader too: an all-NaN .exr is refused, not turned into a black sky
+    p = tmp_path / "nan.exr"
+    import OpenEXR as exr
+
+    header = {"compression": exr.ZIP_COMPRESSION, "type": exr.scanlineimage}
+    with exr.File(header, {"RGB": np.full((16, 32, 3), np.nan, np.float32)}) as f:
+        f.write(str(p))
+    with pytest.raises(InputFileError, match="nan.exr: 512 of 512 pixels"):
+        load_hdr(p)
+
+
+def test_repair_fills_from_valid_neighbours_across_the_seam():
+    img = np.zeros((8, 16, 3), dtype=np.float32)
+    img[:, 0] = 1.0
+    img[:, 15] = 3.0
+    img[4, 0, 0] = np.nan  # neighbours: column 15 (3, 3, 3), column 0 (1, 1), column 1 (0, 0, 0)
+    with pytest.warns(SkyDataWarning):
+        out = validate_sky(img)
+    assert out[4, 0, 0] == pytest.approx((3 * 3 + 2 * 1 + 3 * 0) / 8)
+    assert np.isnan(img[4, 0, 0])  # the caller's array is not changed
+
+
+def test_decoding_peak_memory_per_pixel(tmp_path):
+    """A 4096×2048 RLE sky: peak resident memory while loading, per pixel (docs/limits.md)."""
+    import subprocess
+    import sys
+
+    import cv2
+
+    h, w = 2048, 4096
+    sky = np.ones((h, w, 3), np.float32) * np.linspace(0.2, 1.0, h, dtype=np.float32)[:, None, None]
+    assert cv2.imwrite(str(tmp_path / "big.hdr"), sky)
+    assert (tmp_path / "big.hdr").stat().st_size < 2_000_000  # run-length encoded: small file
+    code = (
+        "import resource, sys, numpy as np\n"
+        "from lumifolia.sky import load_hdr, load_skylight\n"
+        "import cv2, scipy.ndimage\n"
+        "r = lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024\n"
+        "base = r(); img = load_hdr(sys.argv[1]); load = r() - base\n"
+        "del img; load_skylight(sys.argv[1]); full = r() - base\n"
+        f"print(load / {h * w}, full / {h * w})\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path / "big.hdr")],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    load_per_px, full_per_px = map(float, out.stdout.split())
+    # OpenCV decodes into its own float image and copies it out (24 B/px); we add nothing
+    assert load_per_px < 28, load_per_px
+    # the whole load + sun search + SH projection (was ≈ 100 B/px)
+    assert full_per_px < 50, full_per_px

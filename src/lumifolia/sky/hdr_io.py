@@ -8,11 +8,20 @@ Validation policy (docs/sky.md):
 - missing, empty, truncated, non-image files and unsupported formats raise
   :class:`~lumifolia.errors.InputFileError` naming the file and the problem;
 - an equirectangular sky must be 2:1 (``W == 2 H``), else InputFileError;
+- the image size is read from the file's header (Radiance: our own parser of the text
+  header; OpenEXR: the bindings with ``header_only``) and checked against the ``sky_pixels``
+  limit, OpenCV's decoder limits and the memory available *before* any pixel is decoded,
+  so a 2 MB run-length-encoded file cannot claim gigabytes;
 - invalid pixels are *repaired* with a :class:`SkyDataWarning` that counts them
   (``strict=True`` refuses instead): negative values are set to 0 (what RGBE
   cannot store anyway; small negatives come from resampling), NaN and ±Inf are
   replaced by the mean of the valid pixels in their 3×3 neighbourhood (0 if
   there are none), so an isolated broken pixel does not punch a hole in the sky.
+  A map with more than :data:`MAX_NONFINITE_FRACTION` of its pixels NaN/Inf is refused:
+  that is a broken file, not a few bad pixels (an all-NaN sky must not light a scene black).
+
+Memory: decoding holds the float32 image once (12 bytes a pixel; the BGR→RGB swap is done
+in place), plus what the codec keeps per row; docs/limits.md has the measured peak.
 """
 
 from __future__ import annotations
@@ -28,10 +37,26 @@ import numpy as np
 
 from lumifolia.cache import atomic_path
 from lumifolia.errors import InputFileError, LumifoliaError
+from lumifolia.limits import check_limit, check_memory
 
 RGBE_MAGIC = (b"#?RADIANCE", b"#?RGBE")
 EXR_MAGIC = b"\x76\x2f\x31\x01"
 HALF_MAX = 65504.0
+
+# A Radiance header is a few lines of text; one that does not end within this many bytes
+# is refused instead of read on (a file of megabytes of "header" is not an image).
+MAX_HEADER_BYTES = 64 * 1024
+# More NaN/Inf pixels than this (a fraction of all pixels) is a broken file: refused.
+MAX_NONFINITE_FRACTION = 0.01
+# Bytes a pixel while decoding: the float32 RGB image (12) plus slack for the codec's rows.
+DECODE_BYTES_PER_PIXEL = 16
+# OpenCV's own decoder limits (imgcodecs, CV_IO_MAX_IMAGE_*; raisable by these variables).
+_CV_LIMITS = {
+    "OPENCV_IO_MAX_IMAGE_WIDTH": 1 << 20,
+    "OPENCV_IO_MAX_IMAGE_HEIGHT": 1 << 20,
+    "OPENCV_IO_MAX_IMAGE_PIXELS": 1 << 30,
+}
+_RES_AXES = ("-Y", "+Y", "-X", "+X")
 
 
 class SkyDataWarning(UserWarning):
@@ -90,6 +115,99 @@ def _sniff(path: Path) -> str:
     )
 
 
+def _radiance_size(path: Path) -> tuple[int, int]:
+    """(rows, columns) from a Radiance header, read without decoding any pixel.
+
+    Radiance's header is text lines ending in an empty line, then the resolution line
+    ``-Y <rows> +X <cols>`` (other axis orders are allowed by the format: the first axis is
+    the slow one). Parsed here because OpenCV gives no header-only read.
+    """
+    with open(path, "rb") as f:
+        head = f.read(MAX_HEADER_BYTES + 256)
+    end = head.find(b"\n\n")
+    if end < 0 or end > MAX_HEADER_BYTES:
+        problem = (
+            f"Radiance header does not end within {MAX_HEADER_BYTES // 1024} KiB (no empty line)"
+            if len(head) > MAX_HEADER_BYTES
+            else "truncated Radiance header (no empty line ends it)"
+        )
+        raise InputFileError(path, problem)
+    for line in head[:end].split(b"\n"):
+        if line.startswith(b"FORMAT="):
+            fmt = line[7:].strip().decode("ascii", "replace")
+            if fmt not in ("32-bit_rle_rgbe", "32-bit_rle_xyze"):
+                raise InputFileError(path, f"unsupported Radiance pixel format {fmt!r}")
+    stop = head.find(b"\n", end + 2)
+    if stop < 0:
+        raise InputFileError(path, "truncated Radiance header (no resolution line)")
+    res = head[end + 2 : stop].decode("ascii", "replace").split()
+    if (
+        len(res) != 4
+        or res[0] not in _RES_AXES
+        or res[2] not in _RES_AXES
+        or res[0][1] == res[2][1]
+        or not (res[1].isdigit() and res[3].isdigit())
+    ):
+        shown = " ".join(res)[:60]
+        raise InputFileError(path, f"bad Radiance resolution line {shown!r} (want '-Y H +X W')")
+    return int(res[1]), int(res[3])
+
+
+def _exr_size(path: Path) -> tuple[int, int]:
+    """(rows, columns) of an OpenEXR file's data window, from its header only."""
+    import OpenEXR
+
+    try:
+        with _capture_native_stderr() as log, OpenEXR.File(str(path), header_only=True) as f:
+            headers = [dict(part.header) for part in f.parts]  # copies: emptied on close
+    except Exception as exc:  # the bindings raise RuntimeError/ValueError for damaged files
+        detail = next(iter(log), "") or str(exc)
+        raise InputFileError(path, f"truncated or corrupt OpenEXR header ({detail})") from None
+    if not headers:
+        raise InputFileError(path, "OpenEXR file has no parts")
+    lo, hi = (np.asarray(v, dtype=np.int64) for v in headers[0]["dataWindow"])
+    cols, rows = (hi - lo + 1).tolist()
+    # every part is decoded: count them all against the limits
+    total = 0
+    for h in headers:
+        a, b = (np.asarray(v, dtype=np.int64) for v in h["dataWindow"])
+        total += int(np.prod(np.maximum(b - a + 1, 0)))
+    if total > rows * cols:
+        rows = int(np.ceil(total / max(cols, 1)))
+    return int(rows), int(cols)
+
+
+def _check_size(path: Path, rows: int, cols: int, kind: str) -> None:
+    """Refuse, before decoding, an image that is empty, over a limit, or cannot fit."""
+    if rows < 1 or cols < 1:
+        raise InputFileError(path, f"image has no pixels ({cols}×{rows})")
+    pixels = rows * cols
+    check_limit("sky_pixels", pixels, context=f"{path} ({cols}×{rows})")
+    if kind == "hdr":
+        for var, default in _CV_LIMITS.items():
+            try:
+                cap = int(os.environ.get(var, default))
+            except ValueError:
+                cap = default
+            what = var.rsplit("_", 1)[1]
+            value = {"WIDTH": cols, "HEIGHT": rows}.get(what, pixels)
+            if value > cap:
+                raise InputFileError(
+                    path,
+                    f"{cols}×{rows} is over OpenCV's decoder limit ({what.lower()} "
+                    f"{value:,} > {cap:,}; raise {var} to decode it)",
+                )
+    check_memory(pixels * DECODE_BYTES_PER_PIXEL, f"{path}: decoding a {cols}×{rows} sky")
+
+
+def image_size(path: str | Path) -> tuple[int, int]:
+    """(width, height) of a sky file from its header alone (no pixels decoded)."""
+    path = Path(path)
+    kind = _sniff(path)
+    rows, cols = _exr_size(path) if kind == "exr" else _radiance_size(path)
+    return cols, rows
+
+
 def _read_rgbe(path: Path) -> np.ndarray:
     import cv2
 
@@ -99,9 +217,12 @@ def _read_rgbe(path: Path) -> np.ndarray:
         # OpenCV only logs why (e.g. "RGBE read error"); the header was valid, so the pixel data is.
         what = "pixel data ends early or is corrupt" if log else "OpenCV could not decode it"
         raise InputFileError(path, f"truncated or corrupt Radiance RGBE data ({what})")
-    img = np.asarray(img, dtype=np.float32)
+    if img.dtype != np.float32:
+        img = img.astype(np.float32)
     if img.ndim == 2:
         img = np.repeat(img[..., None], 3, axis=-1)
+    elif img.shape[2] == 3 and img.flags.c_contiguous:
+        return cv2.cvtColor(img, cv2.COLOR_BGR2RGB, dst=img)  # in place: no second image
     return np.ascontiguousarray(img[..., 2::-1])  # BGR → RGB
 
 
@@ -133,22 +254,29 @@ def _read_exr(path: Path) -> np.ndarray:
 def _neighbour_fill(img: np.ndarray, bad: np.ndarray) -> np.ndarray:
     """Replace ``bad`` entries (H, W, C) by the mean of the valid ones among their 3×3 neighbours.
 
+    Fills ``img`` in place (and returns it): the neighbours' values are gathered first.
+
     The horizontal neighbourhood wraps around (equirect seam); vertically it stops at the poles.
+    Works on the bad entries only (at most MAX_NONFINITE_FRACTION of the map), so repairing
+    costs memory in proportion to the damage, not to the map.
     """
-    good = ~bad
-    vals = np.where(good, img, 0.0).astype(np.float64)
-    pad_v = np.pad(vals, ((1, 1), (0, 0), (0, 0)))
-    pad_g = np.pad(good.astype(np.float64), ((1, 1), (0, 0), (0, 0)))
-    total = np.zeros_like(vals)
-    count = np.zeros_like(vals)
-    h = img.shape[0]
+    h, w = img.shape[:2]
+    rows, cols, chans = np.nonzero(bad)
+    total = np.zeros(len(rows), dtype=np.float64)
+    count = np.zeros(len(rows), dtype=np.int64)
     for dy in (-1, 0, 1):
+        rr = rows + dy
+        inside = (rr >= 0) & (rr < h)
+        rr = np.clip(rr, 0, h - 1)
         for dx in (-1, 0, 1):
-            total += np.roll(pad_v[1 + dy : 1 + dy + h], dx, axis=1)
-            count += np.roll(pad_g[1 + dy : 1 + dy + h], dx, axis=1)
-    mean = np.divide(total, count, out=np.zeros_like(total), where=count > 0)
-    out = img.copy()
-    out[bad] = mean[bad].astype(img.dtype)
+            cc = (cols + dx) % w
+            ok = inside & ~bad[rr, cc, chans]
+            total += np.where(ok, img[rr, cc, chans], 0.0)
+            count += ok
+    out = img  # the caller's own copy: filled in place
+    out[rows, cols, chans] = np.divide(
+        total, count, out=np.zeros_like(total), where=count > 0
+    ).astype(img.dtype)
     return out
 
 
@@ -175,6 +303,13 @@ def validate_sky(img: np.ndarray, path: str | Path = "<image>", strict: bool = F
     n_nan, n_inf, n_neg = (int(m.any(axis=-1).sum()) for m in (nan, inf, neg))
     if n_nan + n_inf + n_neg == 0:
         return img
+    n_bad = int((nan | inf).any(axis=-1).sum())
+    if n_bad > MAX_NONFINITE_FRACTION * h * w:
+        raise InputFileError(
+            path,
+            f"{n_bad:,} of {h * w:,} pixels ({n_bad / (h * w):.1%}) are NaN or infinite: "
+            f"too many to repair (at most {MAX_NONFINITE_FRACTION:.0%}); the file is broken",
+        )
     parts = [
         f"{n} {what} pixel{'s' if n != 1 else ''}"
         for n, what in ((n_nan, "NaN"), (n_inf, "infinite"), (n_neg, "negative"))
@@ -199,13 +334,24 @@ def validate_sky(img: np.ndarray, path: str | Path = "<image>", strict: bool = F
 def load_hdr(path: str | Path, strict: bool = False, validate: bool = True) -> np.ndarray:
     """Load an equirectangular sky (.hdr or .exr, chosen by the file's magic bytes).
 
-    Returns float32 linear RGB (H, W, 3). With ``validate`` (default) the 2:1 shape is
-    required and invalid pixels are repaired with a :class:`SkyDataWarning`
-    (``strict=True``: refused with InputFileError).
+    Returns float32 linear RGB (H, W, 3). The size is read from the header and checked
+    (``sky_pixels`` limit, decoder limits, memory) before decoding. With ``validate``
+    (default) the 2:1 shape is required and invalid pixels are repaired with a
+    :class:`SkyDataWarning` (``strict=True``: refused with InputFileError).
     """
     path = Path(path)
     kind = _sniff(path)
+    rows, cols = _exr_size(path) if kind == "exr" else _radiance_size(path)
+    if validate and cols != 2 * rows:
+        raise InputFileError(
+            path, f"equirectangular skies must be 2:1 (width = 2 × height), got {cols}×{rows}"
+        )
+    _check_size(path, rows, cols, kind)
     img = _read_exr(path) if kind == "exr" else _read_rgbe(path)
+    if img.shape[:2] != (rows, cols) and img.shape[:2] != (cols, rows):
+        raise InputFileError(
+            path, f"decoded {img.shape[1]}×{img.shape[0]} pixels, header says {cols}×{rows}"
+        )
     if validate:
         img = validate_sky(img, path, strict=strict)
     return img

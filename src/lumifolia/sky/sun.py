@@ -36,8 +36,22 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lumifolia.sky.measure import LUMINANCE_REC709, luminance, pixel_geometry
+from lumifolia.equirect import pixel_solid_angles, uv_to_direction
+from lumifolia.sky.measure import LUMINANCE_REC709, luminance
 from lumifolia.sky.types import Sun
+
+# Rows per block where a whole-map product would otherwise need a float64 copy of the map.
+_ROW_BLOCK_PIXELS = 1 << 20
+
+
+def _directions_of(flat_index: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Unit directions of the pixel centres with these flat (row-major) indices, (N, 3).
+
+    The same numbers as ``equirect.pixel_directions`` at those pixels, without building the
+    (H, W, 3) float64 grid (24 bytes a pixel) for a search that looks at a small cap only.
+    """
+    row, col = np.divmod(np.asarray(flat_index, dtype=np.int64), width)
+    return uv_to_direction((col + 0.5) / width, (row + 0.5) / height)
 
 
 @dataclass
@@ -93,7 +107,7 @@ def _wrap_label(mask: np.ndarray) -> tuple[np.ndarray, int]:
                 a, b = find(int(left[r])), find(int(right[rr]))
                 if a != b:
                     parent[max(a, b)] = min(a, b)
-    roots = np.array([find(i) for i in range(n + 1)])
+    roots = np.array([find(i) for i in range(n + 1)], dtype=labels.dtype)
     return roots[labels], n
 
 
@@ -161,47 +175,65 @@ def extract_sun(
     """
     img = np.asarray(img, dtype=np.float32)
     h, w = img.shape[:2]
-    dirs, omega = pixel_geometry(w, h)
-    lum = luminance(img)
-    residual = img.copy()
+    omega = pixel_solid_angles(w, h)  # (H, 1)
+    omega_row = omega[:, 0]
+    lum = luminance(img)  # (H, W) float64: the one full-size temporary besides the labels
     search = SunSearch(found=False, reason="")
 
-    def done(sun: Sun | None, reason: str) -> tuple[Sun | None, np.ndarray]:
+    def done(
+        sun: Sun | None, reason: str, residual: np.ndarray | None = None
+    ) -> tuple[Sun | None, np.ndarray]:
         search.found = sun is not None
         search.reason = reason
         if details is not None:
             details.update(search.as_dict())
-        return sun, residual
+        return sun, img.copy() if residual is None else residual
 
     peak_all = float(lum.max(initial=0.0))
     if not np.isfinite(peak_all):
         return done(None, "map holds NaN/Inf pixels (run validate_sky first)")
     if peak_all <= 0.0:
         return done(None, "black map")
-    total = float((lum * omega).sum())
-
-    # 1. candidate: the most energetic bright region
-    from scipy import ndimage
+    total = float(lum.sum(axis=1) @ omega_row)
 
     labels, n = _wrap_label(lum >= 0.05 * peak_all)
-    energy = ndimage.sum_labels(lum * omega, labels, index=np.arange(n + 1))
+    # energy Σ L Ω per region, a block of rows at a time (no (H, W) float64 temporary)
+    energy = np.zeros(n + 1)
+    block = max(1, _ROW_BLOCK_PIXELS // w)
+    for r0 in range(0, h, block):
+        energy += np.bincount(
+            labels[r0 : r0 + block].ravel(),
+            weights=(lum[r0 : r0 + block] * omega[r0 : r0 + block]).ravel(),
+            minlength=n + 1,
+        )
     energy[0] = 0.0
     best = int(np.argmax(energy))
-    region = labels == best
-    idx = np.flatnonzero(region.ravel())
-    peak_pix = idx[np.argmax(lum.ravel()[idx])]
-    d0 = dirs.reshape(-1, 3)[peak_pix]
-    peak = float(lum.ravel()[peak_pix])
+    idx = np.flatnonzero(labels.ravel() == best)
+    del labels
+    lum_flat = lum.ravel()
+    peak_pix = idx[np.argmax(lum_flat[idx])]
+    d0 = _directions_of(np.array([peak_pix]), w, h)[0]
+    peak = float(lum_flat[peak_pix])
     search.peak = peak
 
-    # Work inside a cap around the candidate only.
-    cos_d = dirs.reshape(-1, 3) @ d0
+    # The cap around the peak lies within its band of rows (angular distance ≥ |Δθ|), so
+    # only those rows' directions are built.
     cap_angle = np.radians(max_cut_deg * 2.0 + 10.0)
-    cap = np.flatnonzero(cos_d >= np.cos(cap_angle))
-    ang = np.arccos(np.clip(cos_d[cap], -1.0, 1.0))
-    cap_lum = lum.ravel()[cap]
+    theta0 = float(np.arccos(np.clip(d0[1], -1.0, 1.0)))
+    pix = np.pi / h  # angular height of a pixel row
+    r_lo = max(int(np.floor((theta0 - cap_angle) / pix)) - 1, 0)
+    r_hi = min(int(np.ceil((theta0 + cap_angle) / pix)) + 1, h - 1)
+    band = np.arange(r_lo * w, (r_hi + 1) * w, dtype=np.int64)
+    cos_band = _directions_of(band, w, h) @ d0
+    sel = cos_band >= np.cos(cap_angle)
+    cap = band[sel]
+    cos_d = cos_band[sel]
+    del band, cos_band, sel
+    cap_dirs = _directions_of(cap, w, h)
+    ang = np.arccos(np.clip(cos_d, -1.0, 1.0))
+    cap_lum = lum_flat[cap]
+    del lum, lum_flat
 
-    # 2. contrast and energy share
     bg_sel = (ang >= np.radians(4.0)) & (ang <= np.radians(8.0))
     background = float(np.median(cap_lum[bg_sel])) if bg_sel.any() else 0.0
     search.background = background
@@ -212,8 +244,6 @@ def extract_sun(
             f"no compact bright source (peak/background {search.contrast:.3g} < {min_contrast:g})",
         )
 
-    # 3. cut radius from the radial profile
-    pix = np.pi / h  # angular height of a pixel row
     threshold = 20.0 * background
     n_bins = int(np.ceil(np.radians(max_cut_deg) / pix))
     bins = np.minimum((ang / pix).astype(np.int64), n_bins + 1)
@@ -229,34 +259,35 @@ def extract_sun(
     search.cut_radius = cut
     search.ring_radius = ring_outer
 
-    # Refine the centre on the bright core before laying out the fill geometry.
-    core = cap[(ang < cut) & (cap_lum > 0.05 * peak)]
-    cw = (lum.ravel()[core] * omega.ravel()[core // w])[:, None]
-    c = (dirs.reshape(-1, 3)[core] * cw).sum(axis=0)
+    in_core = (ang < cut) & (cap_lum > 0.05 * peak)
+    core = cap[in_core]
+    cw = (cap_lum[in_core] * omega_row[core // w])[:, None]
+    c = (cap_dirs[in_core] * cw).sum(axis=0)
     c /= np.linalg.norm(c)
-    cos_c = dirs.reshape(-1, 3)[cap] @ c
+    cos_c = cap_dirs @ c
     ang_c = np.arccos(np.clip(cos_c, -1.0, 1.0))
-    disk_pix = cap[ang_c < cut]
-    ring_pix = cap[(ang_c >= cut) & (ang_c < ring_outer)]
+    in_disk = ang_c < cut
+    in_ring = (ang_c >= cut) & (ang_c < ring_outer)
+    disk_pix = cap[in_disk]
+    ring_pix = cap[in_ring]
     if len(ring_pix) < 6:
         return done(None, "map too small to separate a sun")
 
-    # 4. fill
     e1, e2 = _tangent_frame(c)
-    flat_dirs = dirs.reshape(-1, 3)
-    flat_img = img.reshape(-1, 3).astype(np.float64)
-    ring_ab = np.stack([flat_dirs[ring_pix] @ e1, flat_dirs[ring_pix] @ e2], axis=1)
-    disk_ab = np.stack([flat_dirs[disk_pix] @ e1, flat_dirs[disk_pix] @ e2], axis=1)
-    ring_w = omega.ravel()[ring_pix // w]
-    fill = _fit_fill(ring_ab, flat_img[ring_pix], ring_w, disk_ab)
-    original = flat_img[disk_pix]
+    ring_dirs, disk_dirs = cap_dirs[in_ring], cap_dirs[in_disk]
+    flat_img = img.reshape(-1, 3)  # float32 view; only the cut and the ring become float64
+    ring_ab = np.stack([ring_dirs @ e1, ring_dirs @ e2], axis=1)
+    disk_ab = np.stack([disk_dirs @ e1, disk_dirs @ e2], axis=1)
+    ring_w = omega_row[ring_pix // w]
+    fill = _fit_fill(ring_ab, flat_img[ring_pix].astype(np.float64), ring_w, disk_ab)
+    original = flat_img[disk_pix].astype(np.float64)
     new = np.minimum(fill, original)
     excess = original - new  # ≥ 0
     search.fill_pixels = int(len(disk_pix))
 
     # 5. measure
-    wts = omega.ravel()[disk_pix // w]
-    moment = np.einsum("kc,k,kd->cd", excess, wts, flat_dirs[disk_pix])  # (channel, xyz)
+    wts = omega_row[disk_pix // w]
+    moment = np.einsum("kc,k,kd->cd", excess, wts, disk_dirs)  # (channel, xyz)
     v_lum = LUMINANCE_REC709 @ moment
     norm = float(np.linalg.norm(v_lum))
     if norm <= 0.0:
@@ -277,6 +308,7 @@ def extract_sun(
     solid = min(e_lum / x_peak, 2.0 * np.pi * (1.0 - np.cos(cut)))
     radius = float(np.arccos(1.0 - solid / (2.0 * np.pi)))
 
+    residual = img.copy()
     residual.reshape(-1, 3)[disk_pix] = new.astype(np.float32)
     sun = Sun(
         direction=s,
@@ -285,4 +317,4 @@ def extract_sun(
         solid_angle=float(2.0 * np.pi * (1.0 - np.cos(radius))),
         cut_radius=float(cut),
     )
-    return done(sun, "sun found")
+    return done(sun, "sun found", residual)
