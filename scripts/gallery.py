@@ -9,6 +9,8 @@
     .venv/bin/python scripts/gallery.py display [--work DIR]
         docs/figures/look_display_transforms.png: the shipped sky, the four shared skies
         and the default stage under each, through every display transform (columns).
+    .venv/bin/python scripts/gallery.py ground
+        docs/figures/look_ground_tiling.png: each ground class, plain repeat vs hex tiling.
 
 Progress goes to stderr; a JSON summary (one object) to stdout.
 """
@@ -187,10 +189,42 @@ def display_figure(a: argparse.Namespace) -> dict:
     return {"figure": str(out), "rows": [r[0] for r in rows], "columns": cols}
 
 
+def ground_figure(a: argparse.Namespace) -> dict:
+    """docs/figures/look_ground_tiling.png: each class over 8 × 8 tiles, plain repeat (left)
+    and the stochastic hex tiling (right), through the default display transform."""
+    from PIL import Image
+
+    from lumifolia.cache import atomic_path
+    from lumifolia.ground import GROUND_CLASSES, ground_textures, hex_tile
+    from lumifolia.ground.tiling import sample_bilinear
+
+    gt = ground_textures(256)
+    per = 48
+    u = (np.arange(8 * per) + 0.5) / per
+    uv = np.stack(np.meshgrid(u, u), -1)
+    white = np.full((uv.shape[0], 8, 3), 255, np.uint8)
+    rows = []
+    for k in range(len(GROUND_CLASSES)):
+        plain = sample_bilinear(gt.albedo[k], uv)
+        tiled = hex_tile(gt.albedo[k], uv, gt.mean[k], seed=k)
+        # exposure 1.6: an albedo under unit irradiance/π-ish, mid-grey 0.18 ≈ albedo 0.11
+        pair = [T.to_uint8(T.tonemap(x, exposure=1.6)) for x in (plain, tiled)]
+        rows += [np.concatenate([pair[0], white, pair[1]], 1)]
+        rows += [np.full((8, rows[-1].shape[1], 3), 255, np.uint8)]
+    out = Path(a.out) / "look_ground_tiling.png"
+    with atomic_path(out) as tmp:
+        Image.fromarray(np.concatenate(rows[:-1], 0)).save(tmp, format="png")
+    return {"figure": str(out), "classes": [c.name for c in GROUND_CLASSES]}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
-    for name, fn, w, h in (("render", gallery, 640, 400), ("display", display_figure, 480, 366)):
+    for name, fn, w, h in (
+        ("render", gallery, 640, 400),
+        ("display", display_figure, 480, 366),
+        ("ground", ground_figure, 0, 0),
+    ):
         s = sub.add_parser(name)
         s.add_argument("--width", type=int, default=w)
         s.add_argument("--height", type=int, default=h)

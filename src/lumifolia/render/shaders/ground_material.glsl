@@ -1,0 +1,84 @@
+// Ground material: per-class detail albedo + normal maps, stochastically tiled (no repeat at
+// any distance), blended by per-point class weights. Mirrored by lumifolia/ground/tiling.py
+// (same grid, hash and blend; tests/look compare the two through a real GL pass).
+//
+// Textures (lumifolia.ground.ground_textures): two sampler2DArray with GROUND_CLASSES layers
+// (0 grass, 1 soil, 2 rock, 3 forest floor), REPEAT, LINEAR_MIPMAP_LINEAR:
+//   u_ground_albedo  RGB linear albedo (float16/32),  u_ground_normal  RGB = (T, B, N) in [-1, 1]
+//   u_ground_mean[4] each layer's mean albedo (GroundTextures.mean)
+//   u_ground_tile[4] metres one tile covers per class (GroundClass.tile_size_m)
+// Per point: world xz (metres) as uv source, vec4 class weights (lumifolia.ground.blend),
+// the geometric normal and a tangent frame (T = +x, B = +z projected on the surface).
+//
+//   vec3 albedo = ground_albedo(u_ground_albedo, u_ground_mean, u_ground_tile, p.xz, w);
+//   vec3 n = ground_normal(u_ground_normal, u_ground_tile, p.xz, w, N, T, B);
+
+#define GROUND_CLASSES 4
+
+uint ground_hash(uint x) {  // Wellons's lowbias32
+    x ^= x >> 16;
+    x *= 0x7feb352du;
+    x ^= x >> 15;
+    x *= 0x846ca68bu;
+    x ^= x >> 16;
+    return x;
+}
+
+vec2 ground_vertex_offset(ivec2 v, uint seed) {
+    uint h = ground_hash((uint(v.x) * 0x8da6b343u) ^ (uint(v.y) * 0xd8163841u) ^ seed);
+    return vec2(float(h & 0xffffu), float(h >> 16)) / 65536.0;
+}
+
+// Heitz & Neyret 2018 triangle grid: barycentric weights and the three vertex ids.
+void ground_triangle_grid(vec2 uv, float cells, out vec3 w, out ivec2 v1, out ivec2 v2,
+                          out ivec2 v3) {
+    vec2 p = uv * (3.4641016151 * cells);
+    vec2 sk = vec2(p.x - 0.57735027 * p.y, 1.15470054 * p.y);
+    ivec2 base = ivec2(floor(sk));
+    vec2 f = sk - vec2(base);
+    float z = 1.0 - f.x - f.y;
+    if (z > 0.0) {
+        w = vec3(z, f.y, f.x);
+        v1 = base; v2 = base + ivec2(0, 1); v3 = base + ivec2(1, 0);
+    } else {
+        w = vec3(-z, 1.0 - f.y, 1.0 - f.x);
+        v1 = base + ivec2(1, 1); v2 = base + ivec2(1, 0); v3 = base + ivec2(0, 1);
+    }
+}
+
+// Variance-preserving blend of three randomly offset lookups of one layer (mean kept).
+vec3 ground_tile_sample(sampler2DArray tex, float layer, vec2 uv, vec3 mean, float cells,
+                        uint seed) {
+    vec3 w; ivec2 v1, v2, v3;
+    ground_triangle_grid(uv, cells, w, v1, v2, v3);
+    vec2 dx = dFdx(uv), dy = dFdy(uv);  // un-offset derivatives: no mip seams at cell edges
+    vec3 t1 = textureGrad(tex, vec3(uv + ground_vertex_offset(v1, seed), layer), dx, dy).rgb;
+    vec3 t2 = textureGrad(tex, vec3(uv + ground_vertex_offset(v2, seed), layer), dx, dy).rgb;
+    vec3 t3 = textureGrad(tex, vec3(uv + ground_vertex_offset(v3, seed), layer), dx, dy).rgb;
+    vec3 dev = w.x * (t1 - mean) + w.y * (t2 - mean) + w.z * (t3 - mean);
+    return mean + dev * inversesqrt(dot(w, w));
+}
+
+vec3 ground_albedo(sampler2DArray tex, vec3 means[GROUND_CLASSES],
+                   float tiles[GROUND_CLASSES], vec2 xz, vec4 weights) {
+    vec3 sum = vec3(0.0);
+    for (int k = 0; k < GROUND_CLASSES; ++k) {
+        if (weights[k] <= 0.0) continue;
+        sum += weights[k] * max(ground_tile_sample(tex, float(k), xz / tiles[k], means[k], 1.0,
+                                                   uint(k)), vec3(0.0));
+    }
+    return sum;
+}
+
+// Tangent-space slopes (xy) blended like the albedo (mean 0), z rebuilt; then to world.
+vec3 ground_normal(sampler2DArray tex, float tiles[GROUND_CLASSES], vec2 xz, vec4 weights,
+                   vec3 N, vec3 T, vec3 B) {
+    vec2 xy = vec2(0.0);
+    for (int k = 0; k < GROUND_CLASSES; ++k) {
+        if (weights[k] <= 0.0) continue;
+        xy += weights[k] * ground_tile_sample(tex, float(k), xz / tiles[k], vec3(0.0), 1.0,
+                                              uint(k)).xy;
+    }
+    float z = sqrt(max(1.0 - dot(xy, xy), 0.0));
+    return normalize(xy.x * T + xy.y * B + z * N);
+}

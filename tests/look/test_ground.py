@@ -1,0 +1,204 @@
+"""Ground materials (lumifolia.ground + shaders/ground_material.glsl): albedos, tiling, weights."""
+
+from __future__ import annotations
+
+import moderngl
+import numpy as np
+import pytest
+from tests.look.glsl_eval import evaluate
+
+from lumifolia.errors import LumifoliaError
+from lumifolia.ground import (
+    GROUND_CLASSES,
+    ground_textures,
+    hex_tile,
+    weights_from_landcover,
+    weights_from_slope,
+)
+from lumifolia.ground.classes import CLASS_INDEX, luminance
+from lumifolia.ground.tiling import sample_bilinear
+from lumifolia.terrain import load_terrain, slope_degrees
+
+# Measured broadband albedo (Oke 1987, Boundary Layer Climates, Table 1.1; the brief's bands)
+EXPECTED = {
+    "grass": (0.16, 0.26),
+    "soil": (0.15, 0.25),
+    "rock": (0.25, 0.35),
+    "forest_floor": (0.10, 0.15),
+}
+
+
+@pytest.fixture(scope="module")
+def tex():
+    return ground_textures(128, seed=0)
+
+
+def test_each_class_mean_albedo_is_the_measured_one(tex):
+    for k, c in enumerate(GROUND_CLASSES):
+        lo, hi = EXPECTED[c.name]
+        mean = tex.albedo[k].reshape(-1, 3).astype(np.float64).mean(0)
+        np.testing.assert_allclose(mean, c.mean_albedo, rtol=1e-5)  # exact by construction
+        assert lo <= luminance(mean) <= hi, (c.name, luminance(mean))
+        assert tex.albedo[k].min() > 0.0
+    g = np.asarray(GROUND_CLASSES[CLASS_INDEX["grass"]].mean_albedo)
+    assert g[1] > g[0] > g[2] and abs(luminance(g) - 0.2) < 0.01  # green-weighted ≈ 0.2
+    for name in ("soil", "forest_floor"):
+        s = GROUND_CLASSES[CLASS_INDEX[name]].mean_albedo
+        assert s[0] > s[1] > s[2]  # red-brown
+
+
+def test_textures_vary_tile_seamlessly_and_are_seeded(tex):
+    for k, c in enumerate(GROUND_CLASSES):
+        y = luminance(tex.albedo[k])
+        assert 0.5 * c.variation < y.std() / y.mean() < 1.5 * c.variation
+        # the step across the wrap-around seam is like any other neighbour step
+        inner = np.abs(np.diff(y, axis=1)).mean()
+        seam = np.abs(y[:, 0] - y[:, -1]).mean()
+        assert seam < 1.3 * inner
+        inner_v = np.abs(np.diff(y, axis=0)).mean()
+        assert np.abs(y[0] - y[-1]).mean() < 1.3 * inner_v
+    again = ground_textures(128, seed=0)
+    np.testing.assert_array_equal(again.albedo, tex.albedo)
+    other = ground_textures(128, seed=1)
+    assert np.abs(other.albedo - tex.albedo).mean() > 0.01
+
+
+def test_normal_maps_are_unit_and_follow_the_relief(tex):
+    for k in range(len(GROUND_CLASSES)):
+        n = tex.normal[k].astype(np.float64)
+        np.testing.assert_allclose(np.linalg.norm(n, axis=-1), 1.0, atol=1e-5)
+        assert n[..., 2].min() > 0.5  # relief, not cliffs
+        np.testing.assert_allclose(n[..., :2].mean(axis=(0, 1)), 0.0, atol=1e-3)  # periodic
+
+
+def test_normal_from_a_known_slope():
+    from lumifolia.ground.textures import normal_from_height
+
+    n = 64
+    h = np.tile(np.sin(2 * np.pi * np.arange(n) / n), (n, 1)) * 0.1  # varies along u
+    nrm = normal_from_height(h, texel_m=1.0 / n)
+    slope = 0.1 * 2 * np.pi * np.cos(2 * np.pi * np.arange(n) / n)  # dh/du, analytic
+    central = np.sin(2 * np.pi / n) / (2 * np.pi / n)  # central difference of a sine
+    np.testing.assert_allclose(-nrm[0, :, 0] / nrm[0, :, 2], slope * central, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(nrm[..., 1], 0.0, atol=1e-12)
+
+
+def _grid(tiles: float, per_tile: int) -> np.ndarray:
+    u = (np.arange(int(tiles * per_tile)) + 0.5) / per_tile
+    return np.stack(np.meshgrid(u, u), -1)
+
+
+def test_tiled_mean_over_a_large_area_is_the_texture_mean(tex):
+    # 30 × 30 tiles, sparse sampling (the mean needs area, not resolution)
+    uv = _grid(30.0, 16)
+    for k in range(len(GROUND_CLASSES)):
+        out = hex_tile(tex.albedo[k], uv, tex.mean[k], seed=k)
+        got = out.reshape(-1, 3).mean(0)
+        np.testing.assert_allclose(got, tex.mean[k], rtol=0.01)
+
+
+def _autocorrelation_at(img: np.ndarray, lag: int) -> float:
+    """Normalised autocorrelation of img (periodic FFT estimate) at (lag, 0) and (0, lag)."""
+    z = img - img.mean()
+    f = np.fft.fft2(z)
+    ac = np.fft.ifft2(f * np.conj(f)).real / ac_norm(z)
+    return float(max(ac[0, lag], ac[lag, 0]))
+
+
+def ac_norm(z: np.ndarray) -> float:
+    return float((z * z).sum())
+
+
+def test_no_period_at_ten_tiles(tex):
+    # 10 × 10 tiles at 32 px per tile: a plain repeat correlates 1.0 with itself one tile
+    # over; the stochastic tiling must not (measured ≈ 0.0–0.1 at lags of 1 and 2 tiles).
+    per = 32
+    uv = _grid(10.0, per)
+    k = CLASS_INDEX["grass"]
+    y_tiled = luminance(hex_tile(tex.albedo[k], uv, tex.mean[k], seed=k))
+    y_plain = luminance(sample_bilinear(tex.albedo[k], uv))
+    assert _autocorrelation_at(y_plain, per) > 0.99
+    for lag in (per, 2 * per, 5 * per):
+        assert abs(_autocorrelation_at(y_tiled, lag)) < 0.15, lag
+    # ... and keeps the texture's contrast (the variance-preserving blend): within 15 %
+    assert 0.85 < y_tiled.std() / luminance(tex.albedo[k]).std() < 1.15
+
+
+def test_glsl_tiling_equals_numpy(gl_ctx, tex):
+    n = tex.albedo.shape[1]
+    layers = len(GROUND_CLASSES)
+    arr = gl_ctx.texture_array(
+        (n, n, layers),
+        4,
+        np.concatenate([tex.albedo, np.ones(tex.albedo.shape[:3] + (1,), np.float32)], -1)
+        .astype(np.float32)
+        .tobytes(),
+        dtype="f4",
+    )
+    arr.filter = (moderngl.LINEAR, moderngl.LINEAR)
+    arr.repeat_x = arr.repeat_y = True
+    rng = np.random.default_rng(4)
+    m = 2048
+    uv = rng.uniform(-20.0, 20.0, (m, 2))
+    k = rng.integers(0, layers, m)
+    inp = np.concatenate([uv, k[:, None], np.zeros((m, 1))], 1)
+    means = ", ".join(f"vec3({a:.9g}, {b:.9g}, {c:.9g})" for a, b, c in tex.mean)
+    prelude = f"uniform sampler2DArray u_tex;\nconst vec3 MEANS[4] = vec3[4]({means});"
+    got = evaluate(
+        gl_ctx,
+        ["ground_material.glsl"],
+        "vec4(ground_tile_sample(u_tex, in0.z, in0.xy, MEANS[int(in0.z)], 1.0, uint(in0.z)), 1.0)",
+        [inp],
+        textures={"u_tex": arr},
+        prelude=prelude,
+    )[:, :3]
+    want = np.stack(
+        [
+            hex_tile(tex.albedo[j], uv[i : i + 1], tex.mean[j], seed=int(j))[0]
+            for i, j in enumerate(k)
+        ]
+    )
+    err = np.abs(got - want)
+    # GL filters with 8 fractional bits: ≤ 1/256 of a neighbour difference; a texel near a
+    # grid edge may land one cell over in float32 (weight ≈ 0 there): allow 0.5 % of points
+    assert np.quantile(err.max(1), 0.995) < 2e-3
+    assert np.median(err) < 2e-4
+    arr.release()
+
+
+def test_weights_from_slope_and_height():
+    s = np.array([0.0, 10.0, 23.0, 35.0, 60.0])
+    w = weights_from_slope(s)
+    np.testing.assert_allclose(w.sum(-1), 1.0)
+    assert np.all(w >= 0)
+    assert w[0, CLASS_INDEX["grass"]] == 1.0 and w[-1, CLASS_INDEX["rock"]] == 1.0
+    assert w[2, CLASS_INDEX["soil"]] > 0.3
+    assert np.all(np.diff(w[:, CLASS_INDEX["rock"]]) >= 0)
+    wh = weights_from_slope(np.zeros(3), np.array([0.0, 500.0, 900.0]), rock_height=(400, 800))
+    assert wh[0, CLASS_INDEX["rock"]] == 0 and wh[2, CLASS_INDEX["rock"]] == 1.0
+
+
+def test_weights_on_the_real_dem(shared_data):
+    # Heidelberg DEM (25 m): the Neckar valley floor and the Odenwald's slopes (median 7°,
+    # 99th percentile 35°): mostly grass, soil on the steeper sides, rock on the steepest.
+    t = load_terrain(shared_data / "terrain" / "dem_hd.tif")
+    p = t.positions
+    s = slope_degrees(t, p[:, 0], p[:, 2])
+    w = weights_from_slope(s)
+    np.testing.assert_allclose(w.sum(-1), 1.0)
+    assert 0.7 < w[:, CLASS_INDEX["grass"]].mean() < 0.97
+    assert 0.001 < w[:, CLASS_INDEX["rock"]].mean() < 0.05
+    np.testing.assert_allclose(w[s > 42.0, CLASS_INDEX["rock"]], 1.0)
+    np.testing.assert_allclose(w[s < 18.0, CLASS_INDEX["grass"]], 1.0)
+
+
+def test_weights_from_landcover_codes():
+    codes = np.full((20, 20), 30)
+    codes[:, 10:] = 10  # tree cover on the right half
+    w = weights_from_landcover(codes)
+    np.testing.assert_allclose(w.sum(-1), 1.0)
+    assert w[5, 2, CLASS_INDEX["grass"]] == 1.0 and w[5, 17, CLASS_INDEX["forest_floor"]] == 1.0
+    edge = w[5, 9:11]
+    assert 0.0 < edge[0, CLASS_INDEX["forest_floor"]] < 1.0  # softened border
+    with pytest.raises(LumifoliaError, match="class codes"):
+        weights_from_landcover(np.array([[30, 12]]))
