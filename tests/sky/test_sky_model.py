@@ -247,3 +247,26 @@ def test_bird_is_zero_at_the_horizon_hence_hosek_for_twilight():
     info = {}
     physical_sky(sun_elevation_deg=0.05, width=128, details=info)
     assert 10.0 < info["dhi"] < 40.0
+
+
+def test_batched_evaluation_equals_mitsubas_scalar_variant_and_restores_the_variant():
+    """Our batched llvm evaluation (frame change, -wi, unit scale) against Mitsuba's own
+    scalar_rgb sunsky, one direction at a time, built independently here in its z-up frame;
+    and the caller's variant is active again afterwards."""
+    import mitsuba as mi
+
+    mi.set_variant("scalar_rgb")
+    sun = _sun(215.0, 33.0)
+    dirs = np.array([_sun(215.0, 50.0), _sun(30.0, 10.0), _sun(300.0, 70.0), [0.0, 1.0, 0.0]])
+    ours = hosek.sky_radiance(dirs, sun, 4.0, 0.3)
+    assert mi.variant() == "scalar_rgb"
+    # z-up by hand: east (+x) stays x, north (−z ours) becomes +y, up becomes +z
+    zup = lambda d: [float(d[0]), float(-d[2]), float(d[1])]  # noqa: E731
+    em = mi.load_dict(
+        {"type": "sunsky", "sun_direction": zup(sun), "turbidity": 4.0, "albedo": 0.3}
+    )
+    for d, o in zip(dirs, ours, strict=True):
+        si = mi.SurfaceInteraction3f()
+        si.wi = mi.Vector3f(*(-np.asarray(zup(d))))
+        ref = np.array(em.eval(si)) * hosek.BROADBAND_PER_MITSUBA
+        assert np.allclose(o, ref, rtol=1e-4)
