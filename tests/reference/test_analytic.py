@@ -45,12 +45,15 @@ def test_sun_as_directional_emitter_gives_lambert_cosine(mi):
 
 
 def test_our_renderer_agrees_on_the_diffuse_plane(mi):
+    from lumifolia.bake import bake
+    from lumifolia.baked import BakeSettings
     from lumifolia.render import RenderSettings, render_scene
 
     scene = _plane_scene(P.constant_sky(L_SKY))
     cam = scene.cameras["c"]
     ref = _render(mi, scene, w=32, h=24).reshape(-1, 3).mean(0)
-    ours = np.asarray(render_scene(scene, cam, 32, 24, RenderSettings(mode="full", msaa=1)))
+    baked = bake(scene, BakeSettings.draft(lod=False))
+    ours = np.asarray(render_scene(baked, cam, 32, 24, RenderSettings(mode="full", msaa=1)))
     np.testing.assert_allclose(ours[4:-4, 4:-4].reshape(-1, 3).mean(0), ref, rtol=0.04)
 
 

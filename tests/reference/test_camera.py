@@ -13,6 +13,8 @@ W, H = 64, 48
 
 
 def test_off_centre_quad_lands_on_the_same_pixels_in_both_renderers(mi):
+    from lumifolia.bake import bake
+    from lumifolia.baked import BakeSettings
     from lumifolia.render import RenderSettings, render_scene
 
     dark = Material(
@@ -28,7 +30,8 @@ def test_off_centre_quad_lands_on_the_same_pixels_in_both_renderers(mi):
         [P.quad_part(dark, 0.4, "z")], P.constant_sky((1, 1, 1)), cam, transforms=xf
     )
     ref = np.array(mi.render(mi.load_dict(X.export_scene(scene, cam, W, H, spp=16)), spp=16))
-    ours = np.asarray(render_scene(scene, cam, W, H, RenderSettings(mode="full", msaa=1)))
+    baked = bake(scene, BakeSettings.draft(lod=False))
+    ours = np.asarray(render_scene(baked, cam, W, H, RenderSettings(mode="full", msaa=1)))
     m_ref = ref.mean(-1) < 0.5
     m_ours = ours.mean(-1) < 0.5
     iou = (m_ref & m_ours).sum() / (m_ref | m_ours).sum()

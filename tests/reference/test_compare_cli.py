@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import math
 
+import pytest
+
 from lumifolia.cli import main
 
 KEYS = [
@@ -50,6 +52,16 @@ def test_compare_tiny_writes_files_and_json(tmp_path, capsys):
     for name in ("reference", "full", "baseline", "figure", "flip_full", "flip_baseline", "json"):
         assert (out / r["files"][name].split("/")[-1]).stat().st_size > 0
     assert r["seconds"]["reference"] > 0 and r["spp"] == 16
+    # baked first (cached), drawn by the one renderer, which says what level drew each pixel
+    assert r["seconds"]["bake"] > 0 and r["level_source"] == "renderer"
+    non_sky = r["leaf_pixels"] + r["bark_pixels"] + r["ground_pixels"] + r["other_pixels"]
+    assert sum(row["pixels"] + row["pixels_dropped"] for row in r["levels"]) <= 64 * 48
+    assert sum(row["pixels"] for row in r["levels"]) > 0.9 * non_sky
+    terrain = next(row for row in r["levels"] if row["level"] == "terrain")
+    assert terrain["ground_luminance_ratio_full"] == pytest.approx(
+        r["ground_luminance_ratio_full"], rel=0.05
+    )
+    assert (out / "levels.png").stat().st_size > 0
 
 
 def test_compare_bad_scene_file_exits_2(tmp_path, capsys):

@@ -1,4 +1,5 @@
-"""CLI: ``lumifolia compare [SCENE] [--spp N] [--width W --height H] [--out-dir DIR] [--json]``."""
+"""CLI: ``lumifolia compare [SCENE] [--spp N] [--width W --height H] [--quality draft|final]
+[--out-dir DIR] [--json]``."""
 
 from __future__ import annotations
 
@@ -7,6 +8,12 @@ from pathlib import Path
 
 from lumifolia.cli import add_json_flag, set_handler
 from lumifolia.errors import LumifoliaError
+
+# Defaults sized for a 2-core machine: the default meadow (2,654 plants) compares within
+# 10 minutes from a cold cache (docs/reference.md has the measured times); flags go bigger.
+DEFAULT_SPP = 64
+DEFAULT_WIDTH = 320
+DEFAULT_HEIGHT = 240
 
 
 def register(subparsers) -> None:
@@ -25,13 +32,29 @@ def register(subparsers) -> None:
         "(default: the default scene)",
     )
     p.add_argument("--camera", default=None, help="camera name (default: the scene's first)")
-    p.add_argument("--spp", type=int, default=256, help="reference samples per pixel (default 256)")
+    p.add_argument(
+        "--spp",
+        type=int,
+        default=DEFAULT_SPP,
+        help=f"reference samples per pixel (default {DEFAULT_SPP}: sized so that the default "
+        "run finishes within 10 minutes on 2 cores; 256 or more for publication figures)",
+    )
     p.add_argument(
         "--spp-per-pass", type=int, default=16, help="samples per cached pass (default 16)"
     )
     p.add_argument("--max-depth", type=int, default=16, help="path length limit (default 16)")
-    p.add_argument("--width", type=int, default=320)
-    p.add_argument("--height", type=int, default=240)
+    p.add_argument("--width", type=int, default=DEFAULT_WIDTH)
+    p.add_argument("--height", type=int, default=DEFAULT_HEIGHT)
+    p.add_argument(
+        "--quality",
+        choices=["draft", "final"],
+        default="draft",
+        help="bake quality for our renders (default draft: 128 PRT directions, 1 bounce; "
+        "final: 1024 directions, 2 bounces, several times the bake time on big scenes)",
+    )
+    p.add_argument(
+        "--cache-dir", type=Path, default=None, help="bake cache root (default: the user's)"
+    )
     p.add_argument("--out-dir", type=Path, default=Path("compare_out"))
     p.add_argument(
         "--variant", default=None, help="Mitsuba variant (default: llvm_ad_rgb, else scalar_rgb)"
@@ -53,18 +76,14 @@ def load_compare_scene(spec: str | None):
 
     if spec in scenes.NAMES:
         return scenes.build(spec)
-    if spec is None:
-        try:
-            from lumifolia.scene import default_scene
-        except ImportError:
-            return scenes.build("tiny")
-        return default_scene()
-    from lumifolia.scene import load_scene
+    from lumifolia.scene import load_scene, resolve_scene
 
-    return load_scene(spec)
+    # None: the default meadow; a shipped scene name (meadow_100k, grove) or a file
+    return load_scene(resolve_scene(spec))
 
 
 def _run(args: argparse.Namespace) -> dict:
+    from lumifolia.baked import BakeSettings
     from lumifolia.reference.compare import compare
 
     if (
@@ -98,6 +117,8 @@ def _run(args: argparse.Namespace) -> dict:
         progress=not args.json,
         variant=args.variant,
         render_settings=settings,
+        bake_settings=BakeSettings.draft() if args.quality == "draft" else BakeSettings(),
+        cache_dir=args.cache_dir,
     )
 
 
@@ -136,8 +157,20 @@ def _format(r: dict) -> str:
         )
     lines.append("(luminance columns: ours / reference, mean over the region)")
     s = r["seconds"]
+    for row in r.get("levels", []):
+        lines.append(
+            f"  level {row['level']!s:8s} {row['pixels']:7d} px"
+            f"  FLIP full {f(row.get('flip_full'))}"
+            f"  relMSE full {f(row.get('relmse_full'))}"
+            f"  leaf {f(row.get('leaf_luminance_ratio_full'))}"
+            f"  bark {f(row.get('bark_luminance_ratio_full'))}"
+            f"  ground {f(row.get('ground_luminance_ratio_full'))}"
+        )
+    if r.get("levels"):
+        lines.append(f"(levels from the {r['level_source']})")
     lines.append(
-        f"seconds: reference {s['reference']:.1f}, full {s['full']:.2f}, "
+        f"seconds: bake {s.get('bake', 0.0):.1f}, reference {s['reference']:.1f}, "
+        f"full {s['full']:.2f}, "
         f"baseline {s['baseline']:.2f}, "
         f"total {s['total']:.1f}"
     )

@@ -1,9 +1,11 @@
 """Our real-time images against the path-traced reference: files, figure, numbers.
 
-``compare(scene, ...)`` renders the reference (cached, resumable), our full and
-baseline images (``lumifolia.render.render_scene``), the region mask, FLIP error
-maps and a side-by-side figure (baseline | full | reference | FLIP baseline |
-FLIP full), and returns the metrics as a dict (see docs/reference.md for keys).
+``compare(scene, ...)`` bakes what is missing (``lumifolia.bake``, cached), renders the
+reference (cached, resumable), our full and baseline images through the one renderer
+(``lumifolia.render.render_scene`` on the BakedScene), the region mask, FLIP error maps,
+the level-of-detail image and a side-by-side figure (baseline | full | reference | FLIP
+baseline | FLIP full), and returns the metrics as a dict (see docs/reference.md for keys),
+with every metric also split by the level each pixel was drawn at (``levels``).
 """
 
 from __future__ import annotations
@@ -15,32 +17,37 @@ from pathlib import Path
 
 import numpy as np
 
+from lumifolia.baked import BakedScene, BakeSettings
 from lumifolia.cache import atomic_path, atomic_write_bytes
 from lumifolia.errors import LumifoliaError
 from lumifolia.reference import metrics as M
+from lumifolia.reference.levels import SKY, TERRAIN, policy_level_image, split_metrics
 from lumifolia.reference.mitsuba_export import REGION_CODES, resolve_camera
 from lumifolia.scene.types import Camera, Scene
 
-Renderer = Callable[[Scene, Camera, int, int, str], np.ndarray]
+# renderer(baked, camera, w, h, mode) -> HDR (H, W, 3), or (HDR, level image (H, W) | None)
+Renderer = Callable[[BakedScene, Camera, int, int, str], "np.ndarray | tuple"]
 MODES = ("full", "baseline")
 
 
 def default_renderer(
-    scene: Scene, camera: Camera, width: int, height: int, mode: str, **settings
-) -> np.ndarray:
-    """Our renderer (``lumifolia.render.render_scene``) in ``mode`` full or baseline.
+    baked: BakedScene, camera: Camera, width: int, height: int, mode: str, **settings
+) -> tuple[np.ndarray, np.ndarray]:
+    """The one renderer (``lumifolia.render``) in ``mode`` full or baseline: the HDR frame
+    and the level each pixel was drawn at (``FrameRenderer.level_image``).
 
     ``settings`` are further RenderSettings fields (ablations: ``prt=False``, ``shadows=False``).
     """
-    try:
-        from lumifolia.render import RenderSettings, render_scene
-    except ImportError as exc:
-        raise LumifoliaError(f"the real-time renderer is not available ({exc})") from exc
+    from lumifolia.render import RenderSettings
+    from lumifolia.render.frame import default_renderer as frame_renderer
+
     try:
         rs = RenderSettings(mode=mode, **settings)
     except TypeError as exc:
         raise LumifoliaError(f"unknown render setting: {exc}") from exc
-    return np.asarray(render_scene(scene, camera, width, height, rs), np.float32)
+    r = frame_renderer()
+    hdr = np.asarray(r.render(baked, camera, width, height, rs), np.float32)
+    return hdr, np.asarray(r.level_image(), np.uint8)
 
 
 def _png(path: Path, rgb01: np.ndarray) -> None:
@@ -140,21 +147,33 @@ def compare(
     progress: bool = True,
     variant: str | None = None,
     render_settings: dict | None = None,
+    *,
+    baked: BakedScene | None = None,
+    bake_settings: BakeSettings | None = None,
+    cache_dir: str | Path | None = None,
 ) -> dict:
     """Render everything, write the files into ``out_dir`` and return the metrics dict.
 
     ``render_settings`` (e.g. ``{"prt": False}``) go to the default renderer in both modes.
+    ``baked``: the scene's bake if there is one; otherwise it is baked (cached under
+    ``cache_dir``) with ``bake_settings`` (default ``BakeSettings()``).
     """
     import mitsuba as mi
 
+    from lumifolia.bake import bake
     from lumifolia.reference.mitsuba_export import export_scene
     from lumifolia.reference.pathtrace import render_reference, write_exr
-    from lumifolia.reference.regions import region_mask
+    from lumifolia.reference.regions import first_hits
 
     t_start = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     cam = resolve_camera(scene, camera)
+    if baked is None:
+        baked = bake(scene, bake_settings or BakeSettings(), progress=progress, cache_dir=cache_dir)
+    elif baked.scene is not scene:
+        raise LumifoliaError("compare: the BakedScene given is not of this scene")
+    t_baked = time.perf_counter()
     if renderer is None:
         extra = dict(render_settings or {})
 
@@ -172,13 +191,16 @@ def compare(
         progress=progress,
         variant=variant,
     )
-    mask = region_mask(
+    mask, hit_points = first_hits(
         mi.load_dict(export_scene(scene, cam, width, height, 1, max_depth, variant=variant))
     )
-    images, seconds = {}, {"reference": ref.seconds}
+    images, seconds = {}, {"bake": t_baked - t_start, "reference": ref.seconds}
+    level_images: dict[str, np.ndarray | None] = {}
     for mode in MODES:
         t = time.perf_counter()
-        img = np.asarray(renderer(scene, cam, width, height, mode), np.float32)[..., :3]
+        got = renderer(baked, cam, width, height, mode)
+        img, level_images[mode] = got if isinstance(got, tuple) else (got, None)
+        img = np.asarray(img, np.float32)[..., :3]
         seconds[mode] = time.perf_counter() - t
         if img.shape != (height, width, 3):
             raise LumifoliaError(
@@ -194,6 +216,7 @@ def compare(
         "flip_full": out / "flip_full.png",
         "flip_baseline": out / "flip_baseline.png",
         "regions": out / "regions.png",
+        "levels": out / "levels.png",
         "figure": out / "side_by_side.png",
         "json": out / "metrics.json",
     }
@@ -214,7 +237,7 @@ def compare(
         images[mode] = np.where(sun_px[..., None], ref.image, images[mode]).astype(np.float32)
     result["sun_pixels_excluded"] = int(sun_px.sum())
     exposure = M.reference_exposure(ref.image)
-    panels = []
+    panels, flip_maps = [], {}
     for mode in ("baseline", "full"):
         write_exr(files[mode], originals[mode])
         m = image_metrics(images[mode], ref.image, mask)
@@ -226,6 +249,12 @@ def compare(
         for region, ratio in m["ratios"].items():
             result[f"{region}_luminance_ratio_{mode}"] = ratio
         panels.append((mode, M.tonemap_ldr(images[mode], exposure), m["flip_map"]))
+        flip_maps[mode] = m["flip_map"]
+    level_img, result["level_source"] = _level_image(
+        baked, cam, mask, hit_points, level_images.get("full"), render_settings
+    )
+    result["levels"] = split_metrics(images, flip_maps, ref.image, mask, level_img)
+    _png(files["levels"], _level_palette(level_img))
     for region, code in REGION_CODES.items():
         result[f"{region}_pixels"] = int((mask == code).sum())
         result[f"{region}_luminance_reference"] = M.region_luminance(ref.image, mask, code)
@@ -251,9 +280,55 @@ def compare(
     return result
 
 
+def _level_image(
+    baked: BakedScene,
+    cam: Camera,
+    mask: np.ndarray,
+    hit_points: np.ndarray,
+    drawn: np.ndarray | None,
+    render_settings: dict | None,
+) -> tuple[np.ndarray, str]:
+    """The level each pixel shows: the renderer's own level buffer when it gave one, else the
+    LOD policy applied to the reference's first hits (lumifolia.reference.levels)."""
+    if drawn is not None and drawn.shape == mask.shape:
+        return drawn, "renderer"
+    from lumifolia.lod.select import LodSettings
+
+    lod = LodSettings()
+    if render_settings and "lod" in render_settings:
+        lod = render_settings["lod"]
+    scene = baked.scene
+    n_levels = np.concatenate(
+        [
+            np.full(
+                sp.count,
+                len(baked.species[sp.name].levels) + (baked.species[sp.name].impostor is not None),
+            )
+            for sp in scene.species
+        ]
+        or [np.zeros(0, int)]
+    )
+    if lod is None:  # every plant at level 0
+        n_levels = np.ones_like(n_levels)
+    return policy_level_image(scene, cam, mask, hit_points, n_levels, lod or LodSettings()), (
+        "lod-policy"
+    )
+
+
+def _level_palette(level_img: np.ndarray) -> np.ndarray:
+    """Level image as colours: red 0, yellow 1, green 2 (impostor), brown terrain, blue sky."""
+    lut = np.zeros((256, 3))
+    lut[:] = (0.6, 0.2, 0.8)
+    lut[0], lut[1], lut[2] = (0.9, 0.15, 0.1), (0.95, 0.85, 0.1), (0.2, 0.75, 0.25)
+    lut[TERRAIN], lut[SKY] = (0.45, 0.35, 0.25), (0.55, 0.75, 1.0)
+    return lut[level_img]
+
+
 def _clean(obj):
     if isinstance(obj, dict):
         return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_clean(v) for v in obj]
     if isinstance(obj, float) and not np.isfinite(obj):
         return None
     return obj

@@ -19,6 +19,12 @@ from lumifolia.reference.mitsuba_export import REGION_CODES
 
 def region_mask(mi_scene, max_layers: int = 64) -> np.ndarray:
     """(H, W) uint8 region codes (:data:`REGION_CODES`) for the scene's first sensor."""
+    return first_hits(mi_scene, max_layers)[0]
+
+
+def first_hits(mi_scene, max_layers: int = 64) -> tuple[np.ndarray, np.ndarray]:
+    """Region codes (H, W) uint8 and world positions (H, W, 3) float32 of the first opaque
+    hit through each pixel centre (positions NaN where the ray reaches the sky)."""
     import drjit as dr
     import mitsuba as mi
 
@@ -30,6 +36,7 @@ def region_mask(mi_scene, max_layers: int = 64) -> np.ndarray:
     film_pos = mi.Point2f(px / w, py / h)
     ray, _ = sensor.sample_ray(0.0, 0.0, film_pos, mi.Point2f(0.5, 0.5))
     code = dr.zeros(mi.Float, w * h)
+    pos = dr.full(mi.Point3f, dr.nan, w * h)
     active = dr.full(mi.Bool, True, w * h)
     for _ in range(max_layers):
         si = mi_scene.ray_intersect(ray, active)
@@ -40,14 +47,16 @@ def region_mask(mi_scene, max_layers: int = 64) -> np.ndarray:
         opaque = hit & ~transparent
         kind = si.shape.eval_attribute_1("vertex_kind", si, opaque)
         code = dr.select(opaque, kind, code)
+        pos = dr.select(opaque, si.p, pos)
         active = transparent
         ray = si.spawn_ray(ray.d)
         # evaluate each layer: keeps the traced graph one layer deep, so the kernel is reused
-        dr.eval(code, active, ray)
+        dr.eval(code, pos, active, ray)
         if not dr.any(active):
             break
     out = np.rint(np.asarray(code)).astype(np.uint8).reshape(h, w)
-    return out
+    xyz = np.stack([np.asarray(pos.x), np.asarray(pos.y), np.asarray(pos.z)], -1)
+    return out, xyz.astype(np.float32).reshape(h, w, 3)
 
 
 def region_names() -> dict[int, str]:

@@ -225,16 +225,6 @@ def build(name: str) -> Scene:
         cam = Camera(
             "main", eye=np.array([0.0, 6.0, 19.0]), target=np.array([0.0, 0.5, 0.0]), fov_y_deg=50
         )
-        scene = _one("stand", model, sky, cam, 60.0, xf)
-        _add_local_environments(scene)
-        return scene
+        # its local environments come from the bake (lumifolia.bake), not from the builder
+        return _one("stand", model, sky, cam, 60.0, xf)
     raise LumifoliaError(f"unknown comparison scene {name!r} (known: {', '.join(NAMES)})")
-
-
-def _add_local_environments(scene: Scene) -> None:
-    """Fill ``scene.env_sh`` with the envlight stage's per-plant environments if available."""
-    try:
-        from lumifolia.envlight import local_environments
-    except ImportError:
-        return
-    scene.env_sh = local_environments(scene)
