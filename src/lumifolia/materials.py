@@ -104,7 +104,14 @@ MAX_REFLECT_PLUS_TRANSMIT = 0.95
 
 def classify_kind(name: str, alpha_mode: str = "OPAQUE", color_texture: np.ndarray | None = None,
                   alpha_cutoff: float = 0.5) -> MaterialKind:
-    """bark | leaf | other, by these rules in order:
+    """bark | leaf | other, by the rules of :func:`classify_kind_reason`."""
+    return classify_kind_reason(name, alpha_mode, color_texture, alpha_cutoff)[0]
+
+
+def classify_kind_reason(name: str, alpha_mode: str = "OPAQUE",
+                         color_texture: np.ndarray | None = None,
+                         alpha_cutoff: float = 0.5) -> tuple[MaterialKind, str]:
+    """(bark | leaf | other, why), by these rules in order:
 
     1. the name contains a leaf word (leaf, needle, foliage, grass, ...) → leaf;
     2. the name contains a bark word (bark, trunk, wood, branch, stem, twig, ...) → bark;
@@ -112,16 +119,19 @@ def classify_kind(name: str, alpha_mode: str = "OPAQUE", color_texture: np.ndarr
     4. otherwise → other.
     """
     low = name.lower()
-    if any(w in low for w in LEAF_WORDS):
-        return "leaf"
-    if any(w in low for w in BARK_WORDS):
-        return "bark"
+    for w in LEAF_WORDS:
+        if w in low:
+            return "leaf", f"name {name!r} contains the leaf word {w!r}"
+    for w in BARK_WORDS:
+        if w in low:
+            return "bark", f"name {name!r} contains the bark word {w!r}"
     if alpha_mode in ("MASK", "BLEND"):
-        return "leaf"
+        return "leaf", f"alpha mode {alpha_mode} (a cut-out)"
     if color_texture is not None and color_texture.ndim == 3 and color_texture.shape[2] == 4:
-        if float((color_texture[..., 3] < alpha_cutoff).mean()) >= 0.05:
-            return "leaf"
-    return "other"
+        cut = float((color_texture[..., 3] < alpha_cutoff).mean())
+        if cut >= 0.05:
+            return "leaf", f"its colour texture's alpha cuts out {100 * cut:.1f} % of texels"
+    return "other", "no leaf or bark word in the name, no cut-out"
 
 
 def roughness_from_gltf(perceptual_roughness: float) -> float:
@@ -163,8 +173,10 @@ def finish_material(m: Material, *, kind: MaterialKind | None = None,
     if kind is not None:
         m.kind = kind
         prov["kind"] = prov.get("kind", "species")
+        prov.setdefault("kind_reason", f"set to {kind} by the species file")
     elif "kind" not in prov:
-        m.kind = classify_kind(m.name, m.alpha_mode, m.color_texture, m.alpha_cutoff)
+        m.kind, prov["kind_reason"] = classify_kind_reason(m.name, m.alpha_mode, m.color_texture,
+                                                           m.alpha_cutoff)
         prov["kind"] = "rule"
     guess = SCHLICK_GUESS[m.kind]
     for key in ("roughness", "isotropy", "f0"):

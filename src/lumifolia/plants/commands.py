@@ -14,11 +14,15 @@ from lumifolia.plants.model import PlantModel
 
 def model_info(model: PlantModel) -> dict:
     """The facts `plant info` prints (JSON-able)."""
+    from lumifolia.plants.coverage import material_alpha, opaque_fraction
     from lumifolia.plants.geometry import triangle_areas
     from lumifolia.plants.simplify import leaf_area
 
     mats: dict[str, dict] = {}
     zero_area = 0
+    by_mat: dict[str, list] = {}
+    for p in model.parts:
+        by_mat.setdefault(p.material.name, []).append(p)
     for p in model.parts:
         m = p.material
         zero_area += int((triangle_areas(p.positions, p.faces) < 1e-14).sum())
@@ -33,6 +37,10 @@ def model_info(model: PlantModel) -> dict:
                 "translucency_color": [float(c) for c in m.translucency_color],
                 "mean_albedo": [float(c) for c in m.mean_albedo],
                 "normal_map": m.normal_texture is not None,
+                "kind_reason": str(m.provenance.get("kind_reason", "built-in species")),
+                "opaque_fraction": opaque_fraction(
+                    [q.uvs for q in by_mat[m.name]], [q.faces for q in by_mat[m.name]],
+                    material_alpha(m), m.alpha_cutoff),
                 "provenance": {k: str(v) for k, v in m.provenance.items()},
             }
         d["triangles"] += p.n_triangles
@@ -49,6 +57,7 @@ def model_info(model: PlantModel) -> dict:
         "leaf_area_m2": leaf_area(model),
         "leaf_area_opaque_m2": leaf_area(model, opaque=True),
         "zero_area_triangles": zero_area,
+        "leaf_split": model.meta.get("leaf_split", []),
     }
 
 
@@ -64,8 +73,14 @@ def _text_info(d: dict) -> str:
                      + (", double-sided" if m["double_sided"] else "")
                      + f", r={m['roughness']:.3g} p={m['isotropy']:.3g} f0={m['f0']:.3g}"
                      + (f", translucency {m['translucency']:.2f}" if m["translucency"] else ""))
+        lines.append(f"    kind: {m['kind_reason']}; opaque {100 * m['opaque_fraction']:.1f} % "
+                     "of its UV area")
         for t in m["textures"]:
             lines.append(f"    texture {t}")
+    for s in d.get("leaf_split", []):
+        lines.append(f"  leaf split of {s['material']}: {s['components']} components, "
+                     f"{s['leaf_triangles']} leaf / {s['bark_triangles']} bark triangles "
+                     f"({s['reason']})")
     return "\n".join(lines)
 
 

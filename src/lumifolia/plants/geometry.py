@@ -30,7 +30,7 @@ def _any_perpendicular(n: np.ndarray) -> np.ndarray:
 
 def scatter_add(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
     """out[index[i]] += values[i] for (N, C) values; np.bincount per column (≫ np.add.at)."""
-    v = values.reshape(values.shape[0], -1)
+    v = values.reshape(values.shape[0], int(np.prod(values.shape[1:])))
     out = np.empty((n, v.shape[1]))
     for c in range(v.shape[1]):
         out[:, c] = np.bincount(index, weights=v[:, c], minlength=n)

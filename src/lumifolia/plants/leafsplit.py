@@ -200,7 +200,9 @@ def _make_bark_material(m: Material, reason: str) -> None:
 
 def _make_leaf_material(m: Material, reason: str) -> None:
     _reset_guesses(m)
-    if m.color_texture is None and m.provenance.get("base_color") != "species":
+    bc = np.asarray(m.base_color, np.float64)
+    grey = float(np.ptp(bc)) < 0.02 * max(float(bc.max()), 1e-6)  # an exporter default (0.64)
+    if m.color_texture is None and m.provenance.get("base_color") != "species" and grey:
         m.base_color = PLAIN_COLOR["leaf"].copy()
         m.provenance["base_color"] = "plain leaf colour (leaf split)"
     m.provenance["kind"] = "geometry"

@@ -99,6 +99,7 @@ def apply_overrides(m: Material, ov: dict, *, base_dir: Path, max_size: int,
             raise LumifoliaError(f"{where}: material {m.name!r}: kind must be bark|leaf|other")
         m.kind = ov["kind"]
         prov["kind"] = "species"
+        prov["kind_reason"] = f"the species file sets kind = {ov['kind']!r}"
     for key in ("roughness", "isotropy", "f0"):
         if key in ov:
             v = _num(ov[key], key, m, where, 0.0, 1.0)

@@ -189,8 +189,9 @@ def _finish_maps(m: Material, where: Path, max_size: int) -> None:
     af = prov.get("alpha_file")
     if af:
         if Path(af).is_file():
-            alpha = alpha_from_map(load_texture(af, srgb=False, max_size=max_size))
-            prov["alpha_channel"] = "alpha" if alpha.ndim == 2 else "value"
+            amap = load_texture(af, srgb=False, max_size=max_size)
+            alpha = alpha_from_map(amap)
+            prov["alpha_channel"] = "alpha" if amap.shape[-1] == 4 else "value"
             if m.color_texture is None:  # a plain colour with a cut-out
                 shape = alpha.shape[:2]
                 rgb = np.broadcast_to(np.asarray(m.base_color, np.float32), shape + (3,))

@@ -40,12 +40,16 @@ def decode_texture(
 
     from lumifolia.limits import check_limit
 
+    # PIL's own bomb check would refuse in open() with its message and cap; ours (below, from
+    # the same header) names the limit and how to raise it, so PIL's is off while opening
+    old_cap = Image.MAX_IMAGE_PIXELS
+    Image.MAX_IMAGE_PIXELS = None
     try:
         im = Image.open(io.BytesIO(source) if isinstance(source, bytes) else source)
-    except Image.DecompressionBombError as exc:  # over PIL's own cap, before ours is asked
-        raise InputFileError(name, f"image too large to decode ({exc})") from None
     except Exception as exc:  # PIL raises many types (OSError, SyntaxError, ...) for bad data
         raise InputFileError(name, f"cannot read image ({exc})") from None
+    finally:
+        Image.MAX_IMAGE_PIXELS = old_cap
     with im:
         # the header's size, before a single pixel is decoded (issue 16: bounded memory)
         check_limit("texture_pixels", im.size[0] * im.size[1], f"{name} ({im.size[0]}×"

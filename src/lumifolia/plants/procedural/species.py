@@ -17,6 +17,7 @@ from functools import lru_cache
 import numpy as np
 
 from lumifolia.errors import LumifoliaError
+from lumifolia.limits import check_limit
 from lumifolia.materials import Material, SchlickParams, finish_material
 from lumifolia.plants.mesh import make_part
 from lumifolia.plants.model import PlantModel
@@ -24,6 +25,10 @@ from lumifolia.plants.normalmap import normal_map_from_color
 from lumifolia.plants.procedural.leaves import leaf_quads
 from lumifolia.plants.procedural.stems import LevelSpec, StemBatch, grow, grow_children, tube_mesh
 from lumifolia.plants.textures import bark_texture, grass_texture, leaf_atlas, needle_texture
+
+#: Leaf triangles of each tree species at leaf_density 1 (rounded up from list_species), for the
+#: limit check before building.
+LEAF_TRIANGLES_AT_DENSITY_1 = {"broadleaf": 75_000, "conifer": 9_000, "shrub": 5_000}
 
 BARK_NORMAL_STRENGTH = 6.0
 LEAF_NORMAL_STRENGTH = 6.0
@@ -297,6 +302,11 @@ def build_grass(seed: int = 0, *, height: float = 0.45, leaf_density: float = 1.
     material (double-sided, translucent)."""
     params = dict(height=height, leaf_density=leaf_density, blades=blades,
                   blade_width=blade_width, segments=segments, lod=lod)
+    # refused, not capped (issue 16): checked before any array is made
+    check_limit("blades", float(blades) * float(leaf_density), "grass: params.blades × "
+                "leaf_density")
+    check_limit("triangles", float(blades) * float(leaf_density) * 2 * max(int(segments), 1),
+                "grass: params.blades × segments")
     rng = np.random.default_rng(seed)
     nb = max(4, int(round(blades * leaf_density / (2.0**lod))))
     width_scale = blades * leaf_density / nb  # wider blades keep the area with fewer blades
@@ -365,6 +375,17 @@ def build_builtin(name: str, seed: int = 0, **params) -> PlantModel:
     info = BUILTIN.get(name)
     if info is None:
         raise LumifoliaError(f"unknown species {name!r}; built-in species: {', '.join(BUILTIN)}")
+    for k, v in params.items():
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and not np.isfinite(v):
+            raise LumifoliaError(f"species {name!r}: parameter {k} = {v} is not a finite number")
+        if k in ("height", "leaf_density", "leaf_size", "blades", "segments") and \
+                isinstance(v, (int, float)) and v <= 0:
+            raise LumifoliaError(f"species {name!r}: parameter {k} must be > 0, got {v}")
+    density = params.get("leaf_density", 1.0)
+    if name != "grass" and isinstance(density, (int, float)):
+        # leaf count scales with leaf_density: estimate the triangles before building
+        check_limit("triangles", LEAF_TRIANGLES_AT_DENSITY_1[name] * float(density),
+                    f"species {name!r}: params.leaf_density = {density}")
     try:
         return info.build(int(seed), **params)
     except TypeError as exc:
