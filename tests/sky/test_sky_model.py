@@ -270,3 +270,16 @@ def test_batched_evaluation_equals_mitsubas_scalar_variant_and_restores_the_vari
         si.wi = mi.Vector3f(*(-np.asarray(zup(d))))
         ref = np.array(em.eval(si)) * hosek.BROADBAND_PER_MITSUBA
         assert np.allclose(o, ref, rtol=1e-4)
+
+
+def test_mitsuba_warnings_stay_off_stdout(capfd):
+    """Mitsuba's logger writes warnings to stdout; during our evaluation it is held at Error
+    (a --json command must print only its JSON), and restored after."""
+    import mitsuba as mi
+
+    hosek.sky_radiance(np.array([[0.0, 1.0, 0.0]]), _sun(0.0, 20.0))
+    level = mi.Thread.thread().logger().log_level()
+    with hosek._llvm_variant() as m:
+        m.load_dict({"type": "sunsky", "sun_direction": [0.0, 0.5, -0.5]})  # "below horizon"
+    assert capfd.readouterr().out == ""
+    assert mi.Thread.thread().logger().log_level() == level

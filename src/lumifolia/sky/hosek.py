@@ -64,9 +64,16 @@ def _llvm_variant() -> Iterator[object]:
             f"the Hosek–Wilkie sky needs Mitsuba's {_VARIANT} variant (libLLVM): {exc}; "
             "use model='preetham'"
         ) from None
+    # Mitsuba logs warnings to stdout, which would break a command's --json; nothing it
+    # could warn about here is actionable (the sun is kept above the horizon), so only
+    # errors (which raise) stay on while we evaluate
+    logger = mi.Thread.thread().logger()
+    level = logger.log_level()
+    logger.set_log_level(mi.LogLevel.Error)
     try:
         yield mi
     finally:
+        logger.set_log_level(level)
         if before is not None and mi.variant() != before:
             mi.set_variant(before)
 
