@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lumifolia.cli import add_json_flag, set_handler
+from lumifolia.cli import add_json_flag, count, float_in_range, set_handler
 from lumifolia.errors import LumifoliaError
 
 
@@ -16,7 +16,18 @@ def _load(spec: str | None):
     return load_scene(resolve_scene(spec))
 
 
+def _map_extent(t) -> list[float]:
+    """[west, south, east, north] of the terrain's samples in its CRS."""
+    from lumifolia.terrain import terrain_extent
+
+    x0, x1, z0, z1 = terrain_extent(t)
+    w, n = t.geo.to_map(x0, z0)
+    e, s = t.geo.to_map(x1, z1)
+    return [float(w), float(s), float(e), float(n)]
+
+
 def _info(args: argparse.Namespace) -> dict:
+    from lumifolia.scene.loader import terrain_location
     from lumifolia.terrain import terrain_extent
 
     s = _load(args.scene)
@@ -35,7 +46,12 @@ def _info(args: argparse.Namespace) -> dict:
             "spacing_m": t.spacing,
             "extent_m": list(terrain_extent(t)),
             "height_range_m": [float(t.heights.min()), float(t.heights.max())],
+            "crs": None if t.geo is None else t.geo.crs,
+            "map_extent": None if t.geo is None else _map_extent(t),
+            "location": terrain_location(t),
+            "drape": t.meta.get("drape"),
         },
+        "survey": s.meta.get("survey", []),
         "sun": None
         if s.sky.sun is None
         else {"direction": s.sky.sun.direction, "irradiance": s.sky.sun.irradiance},
@@ -83,7 +99,7 @@ def _plot(args: argparse.Namespace) -> dict:
         s, args.order, args.directions, args.geometry, progress=not args.json
     )
     pos = instance_positions(s)
-    thresholds = sorted({float(t) for t in args.thresholds.split(",")}, reverse=True)
+    thresholds = sorted(set(args.thresholds), reverse=True)
     rows = []
     for th in thresholds:
         t0 = time.perf_counter()
@@ -146,8 +162,14 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "scene", nargs="?", default=None, help="scene file or shipped scene name (default: meadow)"
     )
-    p.add_argument("--order", type=int, default=5, help="SH order (default 5)")
-    p.add_argument("--directions", type=int, default=128, help="rays per instance (default 128)")
+    # range-checked while parsing: 0, negatives, NaN and values over the limits are refused
+    p.add_argument("--order", type=count("sh_order"), default=5, help="SH order (default 5)")
+    p.add_argument(
+        "--directions",
+        type=count("env_directions"),
+        default=128,
+        help="rays per instance (default 128; limit LUMIFOLIA_MAX_ENV_DIRECTIONS)",
+    )
     p.add_argument(
         "--geometry",
         choices=["auto", "proxy", "full"],
@@ -162,7 +184,7 @@ def _common(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--feature-weight",
-        type=_positive,
+        type=float_in_range(0.0, None),
         default=100.0,
         help="weight of log-irradiance features against position (metres/50) when splitting; "
         "0 = position only (a BSP tree, no per-instance index)",
@@ -170,14 +192,20 @@ def _common(p: argparse.ArgumentParser) -> None:
     add_json_flag(p)
 
 
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from exc
-    if not v >= 0:
-        raise argparse.ArgumentTypeError("must be ≥ 0")
-    return v
+def _thresholds(text: str) -> list[float]:
+    """--thresholds: comma-separated finite numbers ≥ 0."""
+    import math
+
+    out = []
+    for part in text.split(","):
+        try:
+            value = float(part)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{part.strip()!r} is not a number") from None
+        if not (math.isfinite(value) and value >= 0):
+            raise argparse.ArgumentTypeError(f"{part.strip()!r} must be a finite number ≥ 0")
+        out.append(value)
+    return out
 
 
 def register(subparsers) -> None:
@@ -197,7 +225,7 @@ def register(subparsers) -> None:
     _common(stats)
     stats.add_argument(
         "--threshold",
-        type=_positive,
+        type=float_in_range(0.0, None),
         default=DEFAULT_THRESHOLD,
         help=f"cluster error threshold (default {DEFAULT_THRESHOLD})",
     )
@@ -207,7 +235,10 @@ def register(subparsers) -> None:
     _common(plot)
     plot.add_argument("--out", required=True, help="image file to write (.png)")
     plot.add_argument(
-        "--thresholds", default="0.3,0.2,0.1,0.07,0.05,0.03,0.02", help="comma-separated thresholds"
+        "--thresholds",
+        type=_thresholds,
+        default=_thresholds("0.3,0.2,0.1,0.07,0.05,0.03,0.02"),
+        help="comma-separated thresholds",
     )
     set_handler(plot, _plot)
 

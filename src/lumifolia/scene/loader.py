@@ -161,6 +161,17 @@ def terrain_location(terrain: Terrain) -> dict | None:
 
 
 def _terrain(v: Validator, t: dict, base: Path) -> Terrain:
+    """[terrain] → Terrain; a size over a limit is reported with the scene file's line."""
+    from lumifolia.limits import LimitError
+
+    try:
+        return _terrain_inner(v, t, base)
+    except LimitError as exc:
+        kind = next((k for k in ("flat", "procedural", "file") if k in t), "")
+        raise v.error(("terrain", kind) if kind else ("terrain",), str(exc)) from exc
+
+
+def _terrain_inner(v: Validator, t: dict, base: Path) -> Terrain:
     from lumifolia import terrain as ter
 
     p = ("terrain",)
@@ -297,6 +308,18 @@ def _legend(v: Validator, t: dict, p: tuple) -> dict[int, np.ndarray]:
     return out
 
 
+def _finite_params(v: Validator, t: Any, p: tuple) -> None:
+    """NaN/Inf anywhere in a params table (nested tables and lists too) is refused."""
+    import math
+
+    items = t.items() if isinstance(t, dict) else enumerate(t) if isinstance(t, list) else ()
+    for k, val in items:
+        if isinstance(val, float) and not math.isfinite(val):
+            raise v.error(p + (k,) if isinstance(k, str) else p, f"must be finite, got {val}")
+        if isinstance(val, dict | list):
+            _finite_params(v, val, p + (k,) if isinstance(k, str) else p)
+
+
 # --- species ---------------------------------------------------------------------------
 
 
@@ -330,6 +353,7 @@ def _species(
             "seed": v.get(st, p, "seed", int, 0),
             "params": v.get(st, p, "params", dict, {}),
         }
+        _finite_params(v, spec["params"], p + ("params",))
         if "file" in st:
             spec["file"] = v.file(st, p, "file", base)
         else:
@@ -495,6 +519,9 @@ def _generate(
     if "density" in g:
         want = int(round(v.get(g, gp, "density", float, low=0.0) * area))
     else:
+        cnt = g.get("count")
+        if isinstance(cnt, float) and cnt.is_integer():  # 1e6 written as a float
+            g = {**g, "count": int(cnt)}
         want = v.get(g, gp, "count", int, None, low=0)
     from lumifolia.limits import check_limit
 
