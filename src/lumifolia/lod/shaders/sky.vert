@@ -1,7 +1,0 @@
-#version 330 core
-out vec2 v_ndc;
-void main() {
-    vec2 p = vec2(float((gl_VertexID & 1) << 2) - 1.0, float((gl_VertexID & 2) << 1) - 1.0);
-    v_ndc = p;
-    gl_Position = vec4(p, 0.9999999, 1.0);
-}
