@@ -179,6 +179,66 @@ def plot(result: dict, name: str, path: Path) -> Path:
     return path
 
 
+def plot_twilight(path: Path, azimuth_deg: float = 270.0) -> Path:
+    """Horizontal illuminance from day through night (Hosek–Wilkie + twilight, Preetham for
+    the day), the AMS Glossary anchors, and the sky (upper half, sun in the west) at six
+    elevations,
+    each exposed to its own median so the colour shift shows."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lumifolia.cache import atomic_path
+    from lumifolia.sky import hosek, physical_sky, twilight
+
+    lux = 683.0 * hosek.MITSUBA_CIE_Y_INTEGRAL / hosek.BROADBAND_PER_MITSUBA
+    els = np.concatenate([np.linspace(20, 0.5, 25), [0.05, -0.05], np.linspace(-0.5, -20, 40)])
+    ghi, ghi_p = [], []
+    for el in els:
+        info: dict = {}
+        physical_sky(sun_elevation_deg=float(el), width=64, details=info)
+        ghi.append(info["ghi"] * lux)
+        if el > 0:
+            info = {}
+            physical_sky(sun_elevation_deg=float(el), width=64, details=info, model="preetham")
+            ghi_p.append(info["ghi"] * lux)
+    fig = plt.figure(figsize=(11, 5.2), constrained_layout=True)
+    gs = fig.add_gridspec(3, 3, width_ratios=[1.3, 1, 1])
+    ax = fig.add_subplot(gs[:, 0])
+    ax.semilogy(els, ghi, "C0-", label="Hosek–Wilkie + twilight (T = 3)")
+    ax.semilogy(els[els > 0], ghi_p, "C3:", label="Preetham + Bird (daylight only)")
+    a = np.array(twilight.ANCHORS)
+    ax.semilogy(a[:, 0], a[:, 1], "ko", label="AMS Glossary, clear sky")
+    for x, lo, hi in ((0.0, 410, 585), (-6.0, 2.0, 3.5)):
+        ax.vlines(x, lo, hi, colors="k", lw=3)
+    ax.axvline(-6.0, color="0.6", ls="--", lw=0.8)
+    ax.axvline(0.0, color="0.6", ls="--", lw=0.8)
+    ax.set_xlabel("sun elevation (°)")
+    ax.set_ylabel("horizontal illuminance (lx)")
+    ax.set_title("day → civil twilight (−6°) → night")
+    ax.invert_xaxis()
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    for k, el in enumerate((20.0, 5.0, 0.5, -1.0, -3.0, -6.0)):
+        img = physical_sky(
+            sun_elevation_deg=el, sun_azimuth_deg=azimuth_deg, width=256, include_sun=False
+        )[:64]
+        exposed = img / (4.0 * np.median(luminance(img)))
+        srgb = np.where(exposed <= 0.0031308, 12.92 * exposed, 1.055 * exposed ** (1 / 2.4) - 0.055)
+        sub = fig.add_subplot(gs[k % 3, 1 + k // 3])
+        sub.imshow(np.clip(srgb, 0, 1), extent=(-180, 180, 0, 90), aspect="auto")
+        sub.set_title(f"sun {el:g}°, own exposure", fontsize=8)
+        sub.set_yticks([0, 45, 90])
+        sub.set_xticks([-180, -90, 0, 90, 180], ["S", "W", "N", "E", "S"])
+        sub.tick_params(labelsize=7)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90, format="png")
+    plt.close(fig)
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     from lumifolia.sky import load_hdr
 
@@ -224,6 +284,7 @@ def main(argv: list[str] | None = None) -> int:
             row[f"{m}_best_rms_vs_zenith"] = b["rms_vs_zenith"]
         row["figure"] = str(fig)
         table[name] = row
+    table["twilight_figure"] = str(plot_twilight(Path(args.out) / "sky_twilight.png"))
     if args.json:
         print(json.dumps(table))
     else:
