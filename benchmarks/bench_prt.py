@@ -363,6 +363,77 @@ def bench_models(names: list[str], old_src: str | None) -> dict:
     return table
 
 
+LEVEL_MODELS = ("quaternius_birch_1", "quaternius_tree_3", "euro_beech", "conifer", "shrub")
+SKY_FILES = (
+    "kloofendal_48d_partly_cloudy_puresky_1k.hdr",
+    "rustig_koppie_puresky_1k.hdr",
+    "quarry_01_1k.hdr",
+    "noon_grass_1k.hdr",
+)
+
+
+def bench_levels(names=LEVEL_MODELS, samples: int = 1024, order: int = 5) -> dict:
+    """Level-1 transfer two ways against level 0 (the truth) under the four shipped skies:
+    reprojected from level 0 (transfer_for_level) and recomputed on level 1's own mesh."""
+    from lumifolia.plants import simplify
+    from lumifolia.transfer import run_transfer
+    from lumifolia.transfer.measure import crown_means, irradiance_luminance, sky_coefficients
+    from lumifolia.transfer.reproject import _flat, neighbour_weights, transfer_for_level
+
+    skies = {n: sky_coefficients(SKIES / n, order) for n in SKY_FILES}
+    out: dict = {"samples": samples, "order": order, "load_start": os.getloadavg()[0]}
+    for name in names:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            m0 = load_bench_model(name) if name in MODELS else _plain(name)
+            m1 = simplify(m0, 1)
+        row: dict = {"vertices": [m0.n_vertices, m1.n_vertices]}
+        row["triangles"] = [m0.n_triangles, m1.n_triangles]
+        kw = dict(order=order, samples=samples, bounces=2, use_cache=False, progress=False)
+        t = time.perf_counter()
+        r0 = run_transfer(m0, **kw)
+        row["seconds_level0"] = time.perf_counter() - t
+        t = time.perf_counter()
+        rep = transfer_for_level(m0, r0.transfer, m1)
+        row["seconds_reproject"] = time.perf_counter() - t
+        gat = transfer_for_level(m0, r0.transfer, m1, match_mean=False)
+        t = time.perf_counter()
+        rec = run_transfer(m1, **kw).transfer
+        row["seconds_recompute"] = time.perf_counter() - t
+        sp, sn, st = _flat(m0)
+        dp, dn, dt = _flat(m1)
+        idx, _, flip = neighbour_weights(sp, sn, st, dp, dn, dt, k=1)
+        idx, flip = idx[:, 0], flip[:, 0]
+        row["skies"] = {}
+        for sky, (res, sun) in skies.items():
+            e0 = irradiance_luminance(r0.transfer, res, sun)
+            near = e0[idx].copy()
+            near[flip] = near[flip][:, ::-1]
+            ref = dict(zip(("leaf_mean", "bark_mean"), crown_means(m0, e0)))
+            d = {"level0": ref}
+            for label, tr in (("reproject", rep), ("gather_only", gat), ("recompute", rec)):
+                e1 = irradiance_luminance(tr, res, sun)
+                st1 = dict(zip(("leaf_mean", "bark_mean"), crown_means(m1, e1)))
+                leaf_rms = np.sqrt(np.mean((e1[dt] - near[dt]) ** 2)) / max(ref["leaf_mean"], 1e-30)
+                d[label] = {
+                    **st1,
+                    "leaf_mean_ratio": st1["leaf_mean"] / ref["leaf_mean"],
+                    "bark_mean_ratio": st1["bark_mean"] / max(ref["bark_mean"], 1e-30),
+                    "leaf_rel_rms_vs_nearest_level0": float(leaf_rms),
+                }
+            row["skies"][sky] = d
+        out[name] = row
+        print(name, json.dumps(row, indent=1), file=sys.stderr)
+    out["load_end"] = os.getloadavg()[0]
+    return out
+
+
+def _plain(name: str):
+    from lumifolia.plants import build_species
+
+    return build_species(name)
+
+
 def main() -> None:
     if len(sys.argv) > 1 and sys.argv[1] == "_one":
         p, order, samples = Path(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
@@ -373,9 +444,10 @@ def main() -> None:
         "part",
         nargs="?",
         default="all",
-        choices=("main", "orders", "compression", "models", "all"),
+        choices=("main", "orders", "compression", "models", "levels", "all"),
     )
     ap.add_argument("--models", default=",".join(MODELS), help="models: comma-separated names")
+    ap.add_argument("--levels-models", action="store_true", help="levels: use --models")
     ap.add_argument("--old", default=None, help="models: src folder of the code to compare with")
     ap.add_argument("--interpolation", default="stochastic")
     ap.add_argument("--keep", default=str(Path(os.environ.get("TMPDIR", "/tmp")) / "bench_prt.npz"))
@@ -393,6 +465,8 @@ def main() -> None:
         print(json.dumps(res["main"], indent=1), file=sys.stderr)
     if args.part in ("models", "all"):
         res["models"] = bench_models(args.models.split(","), args.old)
+    if args.part in ("levels", "all"):
+        res["levels"] = bench_levels(args.models.split(",") if args.levels_models else LEVEL_MODELS)
     if args.part in ("orders", "all"):
         res["orders"] = bench_orders()
         print(json.dumps(res["orders"], indent=1), file=sys.stderr)
