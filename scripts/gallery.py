@@ -217,6 +217,97 @@ def ground_figure(a: argparse.Namespace) -> dict:
     return {"figure": str(out), "classes": [c.name for c in GROUND_CLASSES]}
 
 
+def aerial_figure(a: argparse.Namespace) -> dict:
+    """docs/figures/look_aerial_dem.png: the Heidelberg DEM (shared data) from its highest
+    point, ray-cast in numpy (Embree), ground material by slope, lit by the shipped sky's sun
+    (with shadow rays) and SH irradiance: without air | aerial perspective (turbidity 3) |
+    the same matched to the sky's horizon. A preview of what the forward pass will draw."""
+    from PIL import Image
+
+    from lumifolia import atmosphere as A
+    from lumifolia import sh
+    from lumifolia.cache import atomic_path
+    from lumifolia.equirect import direction_to_pixel
+    from lumifolia.ground import GROUND_CLASSES, ground_textures, hex_tile, weights_from_slope
+    from lumifolia.sky import default_sky_path, load_skylight
+    from lumifolia.terrain import load_terrain
+    from lumifolia.transfer.raycast import RayCaster
+
+    dem = SHARED_SKIES.parent / "terrain" / "dem_hd.tif"
+    t = load_terrain(dem)
+    sky = load_skylight(default_sky_path())
+    w, h = a.width, a.height
+    top = np.argmax(t.positions[:, 1])
+    eye = t.positions[top].astype(np.float64) + [0.0, 30.0, 0.0]
+    yaw = np.radians(a.yaw)  # from north (−z) towards east (+x)
+    fwd = np.array([np.sin(yaw), np.sin(np.radians(a.pitch)), -np.cos(yaw)])
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    tx = np.tan(np.radians(30.0))
+    xs = ((np.arange(w) + 0.5) / w * 2 - 1) * tx
+    ys = (1 - (np.arange(h) + 0.5) / h * 2) * tx * h / w
+    d = fwd + xs[None, :, None] * right + ys[:, None, None] * up
+    d = (d / np.linalg.norm(d, axis=-1, keepdims=True)).reshape(-1, 3)
+    rc = RayCaster(t.positions, t.faces)
+    hit = rc.intersect(np.repeat(eye[None], len(d), 0).astype(np.float32), d.astype(np.float32))
+    ok = hit.prim >= 0
+    dist = np.where(ok, hit.t, 0.0).astype(np.float64)
+    p = eye + d * dist[:, None]
+    f = t.faces[hit.prim[ok]]
+    v0, v1, v2 = (t.positions[f[:, k]].astype(np.float64) for k in range(3))
+    n = np.cross(v1 - v0, v2 - v0)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    n *= np.sign(n[:, 1:2])
+    slope = np.degrees(np.arccos(np.clip(n[:, 1], -1, 1)))
+    wts = weights_from_slope(slope)
+    gt = ground_textures(256)
+    alb = np.zeros((ok.sum(), 3))
+    pix = np.radians(60.0) / w
+    for k, c in enumerate(GROUND_CLASSES):
+        sel = wts[:, k] > 0
+        if not sel.any():
+            continue
+        detail = hex_tile(gt.albedo[k], p[ok][sel][:, [0, 2]] / c.tile_size_m, gt.mean[k], seed=k)
+        # no mip chain in numpy: fade the detail out once a pixel covers more than a texel
+        texels = dist[ok][sel] * pix / (c.tile_size_m / 256)
+        fade = np.clip(1.5 - 0.5 * np.log2(np.maximum(texels, 1e-3)), 0.0, 1.0)[:, None]
+        alb[sel] += wts[sel, k : k + 1] * (gt.mean[k] + fade * (detail - gt.mean[k]))
+    s = sky.sun.direction
+    lit = ~rc.occluded(
+        (p[ok] + n * 0.5).astype(np.float32), np.tile(s, (ok.sum(), 1)).astype(np.float32)
+    )
+    e = sky.sun.irradiance * (np.maximum(n @ s, 0.0) * lit)[:, None] + sh.irradiance(sky.sh, n)
+    surf = alb / np.pi * np.maximum(e, 0.0)
+    r, cidx = direction_to_pixel(d[~ok], sky.residual.shape[1], sky.residual.shape[0])
+    base = np.zeros((len(d), 3))
+    base[~ok] = sky.residual[r, cidx]
+    atm = A.atmosphere_from_turbidity(3.0, altitude=float(t.heights.min()))
+    light = A.AerialLight.from_skylight(sky)
+    panels = []
+    for lt in (None, light, light.matched_to_horizon(atm, sky)):
+        img = base.copy()
+        img[ok] = surf if lt is None else A.apply(surf, atm, lt, eye[1], d[ok], dist[ok])
+        panels.append(img.reshape(h, w, 3))
+    exposure = T.exposure_scale(panels[0])
+    gap = np.full((h, 6, 3), 255, np.uint8)
+    row = [T.to_uint8(T.tonemap(x, exposure=exposure)) for x in panels]
+    out = Path(a.out) / "look_aerial_dem.png"
+    with atomic_path(out) as tmp:
+        Image.fromarray(np.concatenate([row[0], gap, row[1], gap, row[2]], 1)).save(
+            tmp, format="png"
+        )
+    far = dist[ok].max()
+    return {
+        "figure": str(out),
+        "eye": eye.tolist(),
+        "max_distance_m": float(far),
+        "gain": light.matched_to_horizon(atm, sky).gain.tolist(),
+        "visibility_550_m": float(atm.visibility()[1]),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -224,6 +315,7 @@ def main(argv: list[str] | None = None) -> int:
         ("render", gallery, 640, 400),
         ("display", display_figure, 480, 366),
         ("ground", ground_figure, 0, 0),
+        ("aerial", aerial_figure, 480, 240),
     ):
         s = sub.add_parser(name)
         s.add_argument("--width", type=int, default=w)
@@ -231,6 +323,8 @@ def main(argv: list[str] | None = None) -> int:
         s.add_argument("--out", default=str(FIGURES))
         s.add_argument("--work", default=str(Path(tempfile.gettempdir()) / "lumifolia_gallery"))
         s.add_argument("--force", action="store_true", help="render again, ignore kept EXRs")
+        s.add_argument("--yaw", type=float, default=0.0, help="aerial: view azimuth, degrees")
+        s.add_argument("--pitch", type=float, default=-2.0, help="aerial: view pitch, degrees")
         s.set_defaults(fn=fn)
     a = p.parse_args(argv)
     print(json.dumps(a.fn(a)))
