@@ -102,7 +102,7 @@ def test_mixed_part_is_split_into_leaves_and_bark(tmp_path, capsys):
 
 
 def test_leaf_split_none_and_thresholds_in_the_species_file(tmp_path):
-    p = mixed_obj(tmp_path / "mixed.obj")
+    mixed_obj(tmp_path / "mixed.obj")
     t = tmp_path / "s.toml"
     t.write_text('model = "mixed.obj"\nleaf_split = "none"\n')
     with pytest.warns(PlantWarning):

@@ -72,3 +72,95 @@ def test_opaque_leaf_area_of_a_half_cut_out_card():
     model = PlantModel("card", [part])
     assert leaf_area(model) == pytest.approx(2.0)
     assert leaf_area(model, opaque=True) == pytest.approx(1.0, abs=0.06)
+
+
+# --- quadric decimation keeps UV seams ------------------------------------------------------
+
+_SAMPLES = np.array([[1 / 3, 1 / 3, 1 / 3], [2 / 3, 1 / 6, 1 / 6], [1 / 6, 2 / 3, 1 / 6],
+                     [1 / 6, 1 / 6, 2 / 3]])
+
+
+def texture_space_error(orig, simp) -> np.ndarray:
+    """For points on the simplified surface: the distance to where their (interpolated) UV lies
+    on the original surface, ∞ where no original triangle has that UV (a smear into the
+    atlas' gaps). A face that interpolates across a seam (u 0.98 → 0.02) lands far away."""
+    ps = np.einsum("bk,fkc->fbc", _SAMPLES, simp.positions[simp.faces].astype(float))
+    us = np.einsum("bk,fkc->fbc", _SAMPLES, simp.uvs[simp.faces].astype(float))
+    ps, us = ps.reshape(-1, 3), us.reshape(-1, 2)
+    ou, op = orig.uvs[orig.faces].astype(float), orig.positions[orig.faces].astype(float)
+    a, v0, v1 = ou[:, 0], ou[:, 1] - ou[:, 0], ou[:, 2] - ou[:, 0]
+    den = v0[:, 0] * v1[:, 1] - v1[:, 0] * v0[:, 1]
+    good = np.abs(den) > 1e-14
+    den = np.where(good, den, 1.0)
+    err = np.full(len(us), np.inf)
+    for i in range(0, len(us), 400):
+        w = us[i:i + 400, None, :] - a[None]
+        l1 = (w[..., 0] * v1[None, :, 1] - v1[None, :, 0] * w[..., 1]) / den
+        l2 = (v0[None, :, 0] * w[..., 1] - w[..., 0] * v0[None, :, 1]) / den
+        l0 = 1 - l1 - l2
+        inside = good[None] & (l0 >= -1e-6) & (l1 >= -1e-6) & (l2 >= -1e-6)
+        P = l0[..., None] * op[None, :, 0] + l1[..., None] * op[None, :, 1] \
+            + l2[..., None] * op[None, :, 2]
+        d = np.where(inside, np.linalg.norm(P - ps[i:i + 400, None, :], axis=2), np.inf)
+        err[i:i + 400] = d.min(axis=1)
+    return err
+
+
+def _seamed_tube(sides=24, rings=30, radius=0.2, length=3.0):
+    """A bent bark tube whose UVs wrap once around (u = 0 and u = 1 are one seam, split)."""
+    from lumifolia.materials import Material
+    from lumifolia.plants.mesh import make_part
+
+    s, r = np.meshgrid(np.arange(sides + 1), np.arange(rings + 1))
+    ang = 2 * np.pi * s / sides
+    t = r / rings
+    bend = 0.6 * t**2
+    pos = np.stack([radius * np.cos(ang) + bend, t * length, radius * np.sin(ang)], -1)
+    uv = np.stack([s / sides, t], -1)
+    i = (r[:-1, :-1] * (sides + 1) + s[:-1, :-1]).ravel()
+    j = i + sides + 1
+    faces = np.concatenate([np.stack([i, j, i + 1], 1), np.stack([i + 1, j, j + 1], 1)])
+    return make_part(Material("bark", kind="bark"), pos.reshape(-1, 3), faces, None,
+                     uv.reshape(-1, 2))
+
+
+def _cluster_only(p, frac, monkeypatch):
+    import sys
+
+    mod = sys.modules["lumifolia.plants.simplify"]
+    monkeypatch.setattr(mod, "quadric_decimate", lambda *a: None)
+    out = mod.cluster_decimate(p, frac)
+    monkeypatch.undo()
+    return out
+
+
+@pytest.mark.parametrize("source", ["tube", "quaternius_tree_3", "quaternius_birch_1"])
+def test_quadric_bark_keeps_uv_seams_and_hits_targets(source, data_root, monkeypatch):
+    """fast-simplification on bark: the triangle count meets 0.5^level (within 10 % below), and
+    the texture stays where it was: median texture-space error < 1 % of the part's size and
+    < 3 % of samples smeared off the texture, where vertex clustering (the old way, UVs averaged
+    across seams) smears 8–28 % (measured, docs/plants.md)."""
+    import sys
+
+    quadric_decimate = sys.modules["lumifolia.plants.simplify"].quadric_decimate
+    if source == "tube":
+        part = _seamed_tube()
+    else:
+        part = [q for q in load_plant(source, data_root=data_root).parts
+                if q.material.kind == "bark"][0]
+    ext = float(np.ptp(part.positions, axis=0).max())
+    for level in (1, 2, 3):
+        target = int(part.n_triangles * 0.5**level)
+        q = quadric_decimate(part, 0.5**level)
+        assert 0.9 * target <= q.n_triangles <= target
+        e = texture_space_error(part, q) / ext
+        assert np.median(e) < 0.01 and np.mean(~np.isfinite(e)) < 0.03, (level, np.median(e))
+        if source != "tube":
+            c = texture_space_error(part, _cluster_only(part, 0.5**level, monkeypatch)) / ext
+            assert np.mean(~np.isfinite(c)) > 3 * max(np.mean(~np.isfinite(e)), 0.01)
+    # the seam is still a seam: vertices at the same place with u = 0 and u = 1 both remain
+    if source == "tube":
+        q = quadric_decimate(part, 0.25)
+        on_seam = np.abs(q.positions[:, 2]) < 1e-4  # the plane where the seam lies (sin = 0)
+        front = on_seam & (q.positions[:, 0] - 0.6 * (q.positions[:, 1] / 3) ** 2 > 0)
+        assert {0.0, 1.0} <= set(np.round(q.uvs[front, 0], 3))

@@ -5,10 +5,9 @@ Level 0 is the model itself; every further level has fewer triangles:
 * procedural species are rebuilt with the same seed and ``lod=level``: each level
   quarters the number of leaves and doubles their length (same leaf area), and
   divides branch segments and tube sides by 1.5 (twigs vanish at level 3);
-* imported models: bark (and other) parts are decimated by vertex clustering on a
-  grid whose cell is searched so that at most 0.5^level of the triangles remain
-  (cluster vertices = mean position/normal/uv) — or by quadric decimation if the optional
-  fast-simplification package is installed; leaf parts are thinned by whole
+* imported models: bark (and other) parts are decimated by quadric edge collapse
+  (fast-simplification) to 0.5^level of their triangles, keeping UV seams (see
+  :func:`quadric_decimate`; vertex clustering is the fallback); leaf parts are thinned by whole
   leaf cards (connected components): a seeded 0.5^level of the cards is kept and each
   kept card is scaled about its centroid by sqrt(area before / area kept), so the
   geometric leaf area is kept (to float precision). Leaf parts that are one welded
@@ -181,30 +180,83 @@ def _cluster(p: MeshPart, cell: float):
 
 
 def quadric_decimate(p: MeshPart, keep_frac: float) -> MeshPart | None:
-    """Quadric decimation through trimesh + fast-simplification when that is installed (not
-    a dependency): vertex attributes come from the nearest original vertex. None if absent."""
-    try:
-        import fast_simplification  # noqa: F401
-        import trimesh
-        from scipy.spatial import cKDTree
-    except ImportError:
-        return None
+    """Quadric edge-collapse decimation (fast-simplification) that keeps UV seams.
+
+    The part is welded by position first (its seams are vertices split by UV: welded, the
+    quadric sees one surface and can reach the target). Then every corner of every kept face
+    takes its UV and normal from the original surface *in one UV chart*: the chart (connected
+    component of the unwelded part) of the original triangle nearest the face's centroid; the
+    corner's UV is that of its closest point on the chart's triangles near it (barycentric),
+    or, when none of its 16 nearest triangles is in the chart, the chart triangle's affine UV
+    map extended to the corner. So no face interpolates across a seam (no smear from u = 0.98
+    to 0.02), and corners shared by faces of two charts become two vertices, as in the source.
+    None if the decimation fails (the caller clusters instead).
+    """
+    import fast_simplification
+    import trimesh.triangles as ttri
+    from scipy.spatial import cKDTree
+
+    from lumifolia.plants.leafsplit import components
+
     target = max(1, int(p.n_triangles * keep_frac))
-    mesh = trimesh.Trimesh(p.positions, p.faces, process=False)
-    try:
-        out = mesh.simplify_quadric_decimation(face_count=target)
-    except Exception:  # any failure: fall back to clustering
+    pos = p.positions.astype(np.float64)
+    new_pts = new_faces = None
+    for weld_seams in (True, False):  # some meshes collapse further unwelded (seams as borders)
+        if weld_seams:
+            pts, weld = np.unique(pos, axis=0, return_inverse=True)
+            wf = weld.ravel()[p.faces]
+            wf = wf[(wf[:, 0] != wf[:, 1]) & (wf[:, 1] != wf[:, 2]) & (wf[:, 0] != wf[:, 2])]
+        else:
+            pts, wf = pos, p.faces
+        try:
+            out_pts, out_faces = fast_simplification.simplify(pts, wf.astype(np.int32),
+                                                              target_count=target, agg=7.0)
+        except Exception:  # a C++ failure on odd input: try the other way, then cluster
+            continue
+        if len(out_faces) and (new_faces is None or len(out_faces) < len(new_faces)):
+            new_pts, new_faces = np.asarray(out_pts, np.float64), np.asarray(out_faces, np.int64)
+        if new_faces is not None and len(new_faces) <= target:
+            break
+    if new_faces is None or len(new_faces) > target:
         return None
-    if len(out.faces) == 0 or len(out.faces) > target:
-        return None
-    _, near = cKDTree(p.positions).query(out.vertices)
-    return make_part(p.material, out.vertices, out.faces, p.normals[near], p.uvs[near],
+    new_faces = new_faces[triangle_areas(new_pts, new_faces) > 1e-14]
+    _, chart = components(p.faces, p.n_vertices)  # UV chart of every original triangle
+    tris = pos[p.faces]  # (F, 3, 3)
+    tree = cKDTree(tris.mean(axis=1))
+    _, anchor = tree.query(new_pts[new_faces].mean(axis=1))
+    face_chart = chart[anchor]  # (G,)
+    corners = new_pts[new_faces].reshape(-1, 3)  # (3G, 3)
+    corner_chart = np.repeat(face_chart, 3)
+    k = min(16, p.n_triangles)
+    _, cand = tree.query(corners, k=k)
+    cand = cand.reshape(len(corners), k)
+    in_chart = chart[cand] == corner_chart[:, None]
+    cp = ttri.closest_point(tris[cand.ravel()], np.repeat(corners, k, axis=0)).reshape(-1, k, 3)
+    dist = np.linalg.norm(cp - corners[:, None, :], axis=2)
+    dist = np.where(in_chart, dist, np.inf)
+    best = np.argmin(dist, axis=1)
+    has = np.isfinite(dist[np.arange(len(corners)), best])
+    src = np.where(has, cand[np.arange(len(corners)), best], np.repeat(anchor, 3))
+    point = np.where(has[:, None], cp[np.arange(len(corners)), best], corners)
+    bary = ttri.points_to_barycentric(tris[src], point)  # affine extension when outside
+    bary = np.where(np.isfinite(bary), bary, 1.0 / 3.0)
+    fsrc = p.faces[src]
+    uv = np.einsum("ck,ckj->cj", bary, p.uvs.astype(np.float64)[fsrc])
+    nrm = np.einsum("ck,ckj->cj", bary, p.normals.astype(np.float64)[fsrc])
+    # one vertex per (collapsed vertex, chart): split where charts meet, like the source
+    key = new_faces.reshape(-1) * (int(chart.max()) + 1) + corner_chart
+    _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    faces = inv.reshape(-1, 3)
+    part = make_part(p.material, corners[first], faces, nrm[first], uv[first],
                      source=f"simplify({p.material.name})", drop_degenerate=False)
+    if part.n_triangles > target:
+        return None
+    return part
 
 
 def cluster_decimate(p: MeshPart, keep_frac: float) -> MeshPart:
-    """Vertex clustering with the cell size bisected so that ≤ keep_frac·F triangles remain
-    (quadric decimation instead if fast-simplification is installed)."""
+    """Quadric decimation keeping UV seams (:func:`quadric_decimate`); vertex clustering with
+    the cell size bisected so that ≤ keep_frac·F triangles remain if that fails."""
     target = max(1, int(p.n_triangles * keep_frac))
     if p.n_triangles <= 1 or keep_frac >= 1.0:
         return p
