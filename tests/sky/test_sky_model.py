@@ -278,8 +278,43 @@ def test_mitsuba_warnings_stay_off_stdout(capfd):
     import mitsuba as mi
 
     hosek.sky_radiance(np.array([[0.0, 1.0, 0.0]]), _sun(0.0, 20.0))
-    level = mi.Thread.thread().logger().log_level()
+    level = mi.logger().log_level()
     with hosek._llvm_variant() as m:
         m.load_dict({"type": "sunsky", "sun_direction": [0.0, 0.5, -0.5]})  # "below horizon"
     assert capfd.readouterr().out == ""
-    assert mi.Thread.thread().logger().log_level() == level
+    assert mi.logger().log_level() == level
+
+
+def test_comparison_command_reproduces_the_documented_table(tmp_path, sky_dir, capsys):
+    """`python -m lumifolia.sky.model_compare --json` on rustig_koppie: one JSON object on
+    stdout, the figures written as real PNGs, and the RMS numbers of docs/sky.md's table
+    (0.44 / 0.39 Hosek, 0.49 / 0.40 Preetham at T = 3; best T 6 and 2)."""
+    import imageio.v3 as iio
+
+    from lumifolia.sky import model_compare
+
+    skies = tmp_path / "skies"
+    skies.mkdir()
+    (skies / "rustig_koppie_puresky_1k.hdr").symlink_to(sky_dir / "rustig_koppie_puresky_1k.hdr")
+    out = tmp_path / "fig"
+    argv = ["--skies", str(skies), "--out", str(out), "--scan", "2,3,6", "--json"]
+    assert model_compare.main(argv) == 0
+    text = capsys.readouterr().out
+    assert text.count("\n") == 1
+    import json
+
+    row = json.loads(text)["rustig_koppie_puresky"]
+    expect = {
+        "hosek_rms_vs_sun": 0.44,
+        "hosek_rms_vs_zenith": 0.39,
+        "preetham_rms_vs_sun": 0.49,
+        "preetham_rms_vs_zenith": 0.40,
+    }
+    for k, v in expect.items():
+        assert abs(row[k] - v) < 0.01, k
+    assert row["hosek_best_turbidity"] == 6.0 and row["preetham_best_turbidity"] == 2.0
+    assert row["hosek_best_rms_vs_zenith"] < row["hosek_rms_vs_zenith"]
+    for name in ("sky_model_rustig_koppie_puresky.png", "sky_twilight.png"):
+        img = iio.imread(out / name)
+        assert img.ndim == 3 and img.shape[0] > 300 and img.shape[1] > 700
+        assert img[..., :3].std() > 10  # drawn, not blank

@@ -67,7 +67,7 @@ def _llvm_variant() -> Iterator[object]:
     # Mitsuba logs warnings to stdout, which would break a command's --json; nothing it
     # could warn about here is actionable (the sun is kept above the horizon), so only
     # errors (which raise) stay on while we evaluate
-    logger = mi.Thread.thread().logger()
+    logger = mi.logger()
     level = logger.log_level()
     logger.set_log_level(mi.LogLevel.Error)
     try:
