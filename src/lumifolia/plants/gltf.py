@@ -44,11 +44,6 @@ from lumifolia.plants.model import PlantModel
 TRIANGLE_MODES = (4, 5, 6)
 
 
-def check_container(path: Path, allowed_roots=()) -> None:
-    """Catch truncated or foreign files (clear messages): parse the container and buffers."""
-    read_container(Path(path), allowed_roots)
-
-
 # --- textures and UV transforms ----------------------------------------------------------------
 
 
@@ -364,7 +359,15 @@ def _triangles(g: GltfFile, prim: dict, n_vertices: int, what: str) -> np.ndarra
 def load_gltf(path: str | Path, *, max_texture_size: int = 1024, allowed_roots=()) -> PlantModel:
     """Read a .gltf/.glb into a PlantModel with raw materials (kinds decided later)."""
     path = Path(path)
-    g = read_container(path, allowed_roots)
+    try:
+        return _load(read_container(path, allowed_roots), path, max_texture_size)
+    except (TypeError, ValueError, KeyError, AttributeError, IndexError, OverflowError) as exc:
+        # a JSON value of the wrong type somewhere the checks above don't look (a string for
+        # an index, an object for a list): still the file's fault, said with the file's name
+        raise InputFileError(path, f"malformed glTF ({type(exc).__name__}: {exc})") from None
+
+
+def _load(g: GltfFile, path: Path, max_texture_size: int) -> PlantModel:
     mats: dict[int | None, MaterialInfo] = {}
     parts = []
     skipped = 0
