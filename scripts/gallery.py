@@ -308,6 +308,99 @@ def aerial_figure(a: argparse.Namespace) -> dict:
     }
 
 
+def cost(a: argparse.Namespace) -> dict:
+    """Per-pixel GPU cost of the snippets on this machine's GL (llvmpipe here): fullscreen
+    passes at --width × --height of (1) a plain texture read, (2) + aerial_apply (16 steps),
+    (3) + ground_albedo + ground_normal (4 classes, all weights > 0), timed interleaved,
+    median of --reps. Measured, never asserted; ratios only."""
+    import moderngl
+
+    from lumifolia import atmosphere as A
+    from lumifolia.ground import GROUND_CLASSES, ground_textures
+    from lumifolia.render.context import shared_context
+    from lumifolia.render.shaderlib import GLSL_VERSION, expand
+    from lumifolia.sky import default_sky_path, load_skylight
+
+    ctx = shared_context()
+    w, h = a.width, a.height
+    vert = (
+        GLSL_VERSION
+        + """
+const vec2 P[3] = vec2[3](vec2(-1.0, -1.0), vec2(3.0, -1.0), vec2(-1.0, 3.0));
+out vec2 v_uv;
+void main() { gl_Position = vec4(P[gl_VertexID], 0.0, 1.0); v_uv = P[gl_VertexID]; }
+"""
+    )
+    head = GLSL_VERSION + "\nin vec2 v_uv;\nuniform sampler2D u_in;\nout vec4 f;\n"
+    common = "vec4 t = texture(u_in, v_uv * 0.5 + 0.5); vec3 c = t.rgb;"
+    bodies = {
+        "plain": "",
+        "aerial": "vec3 dir = normalize(vec3(v_uv.x, 0.1 * v_uv.y, -1.0));"
+        "c = aerial_apply(u_aerial, c, 2.0, dir, 20000.0 * t.a);",
+        "ground": "vec2 xz = v_uv * 200.0; vec4 wt = vec4(0.4, 0.3, 0.2, 0.1);"
+        "c *= ground_albedo(u_ga, u_gm, u_gt, xz, wt);"
+        "c += 1e-3 * ground_normal(u_gn, u_gt, xz, wt, vec3(0, 1, 0), vec3(1, 0, 0),"
+        " vec3(0, 0, 1));",
+    }
+    decl = {
+        "plain": "",
+        "aerial": expand("aerial.glsl") + "\nuniform Aerial u_aerial;\n",
+        "ground": expand("ground_material.glsl")
+        + "\nuniform sampler2DArray u_ga; uniform sampler2DArray u_gn;"
+        " uniform vec3 u_gm[4]; uniform float u_gt[4];\n",
+    }
+    rng = np.random.default_rng(0)
+    src = ctx.texture((w, h), 4, rng.random((h, w, 4)).astype(np.float32).tobytes(), dtype="f4")
+    gt = ground_textures(256)
+
+    def array(x):
+        t = ctx.texture_array((256, 256, 4), 3, x.astype(np.float16).tobytes(), dtype="f2")
+        t.build_mipmaps()
+        t.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        return t
+
+    ga, gn = array(gt.albedo), array(gt.normal)
+    sky = load_skylight(default_sky_path())
+    atm = A.atmosphere_from_turbidity(3.0)
+    progs = {}
+    for k in bodies:
+        frag = head + decl[k] + "void main() { " + common + bodies[k] + " f = vec4(c, 1.0); }"
+        prog = ctx.program(vertex_shader=vert, fragment_shader=frag)
+        if k == "aerial":
+            for name, v in A.aerial_uniforms(atm, A.AerialLight.from_skylight(sky)).items():
+                if name in prog:
+                    prog[name].value = v
+        if k == "ground":
+            prog["u_gm"].value = [tuple(m) for m in gt.mean]
+            prog["u_gt"].value = [c.tile_size_m for c in GROUND_CLASSES]
+            prog["u_ga"].value, prog["u_gn"].value = 1, 2
+        progs[k] = (prog, ctx.vertex_array(prog, []))
+    out = ctx.texture((w, h), 4, dtype="f4")
+    fbo = ctx.framebuffer(color_attachments=[out])
+    fbo.use()
+    src.use(0)
+    ga.use(1)
+    gn.use(2)
+    times: dict[str, list[float]] = {k: [] for k in bodies}
+    for _ in range(a.reps):
+        for k, (_, vao) in progs.items():
+            ctx.finish()
+            t0 = time.perf_counter()
+            vao.render(moderngl.TRIANGLES, vertices=3)
+            ctx.finish()
+            times[k].append(time.perf_counter() - t0)
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    load = Path("/proc/loadavg").read_text().split()[:3]
+    return {
+        "size": [w, h],
+        "median_ms": {k: round(1e3 * v, 2) for k, v in med.items()},
+        "aerial_extra_over_plain_ms": round(1e3 * (med["aerial"] - med["plain"]), 2),
+        "ground_extra_over_plain_ms": round(1e3 * (med["ground"] - med["plain"]), 2),
+        "loadavg": load,
+        "gl_renderer": ctx.info.get("GL_RENDERER"),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -316,6 +409,7 @@ def main(argv: list[str] | None = None) -> int:
         ("display", display_figure, 480, 366),
         ("ground", ground_figure, 0, 0),
         ("aerial", aerial_figure, 480, 240),
+        ("cost", cost, 480, 366),
     ):
         s = sub.add_parser(name)
         s.add_argument("--width", type=int, default=w)
@@ -325,6 +419,7 @@ def main(argv: list[str] | None = None) -> int:
         s.add_argument("--force", action="store_true", help="render again, ignore kept EXRs")
         s.add_argument("--yaw", type=float, default=0.0, help="aerial: view azimuth, degrees")
         s.add_argument("--pitch", type=float, default=-2.0, help="aerial: view pitch, degrees")
+        s.add_argument("--reps", type=int, default=15, help="cost: timed repetitions")
         s.set_defaults(fn=fn)
     a = p.parse_args(argv)
     print(json.dumps(a.fn(a)))

@@ -59,22 +59,36 @@ float aerial_phase_mie(float mu, float g) {
 }
 
 // Energy-conserving segment sum (Hillaire 2015): (source / σ_e)(T(s0) - T(s1)) per segment.
+// The height profile along the ray is exp(-k s) per scale height (k = v.y / H): its values at
+// the segment ends and midpoints are powers of one ratio, so a step costs one vec3 exp (the
+// transmittance) instead of eight scalar ones; same quantities as atmosphere.py.
 vec3 aerial_inscatter(Aerial a, float y0, vec3 v, float d) {
     float mu = dot(v, a.sun_direction);
     vec3 src_r = a.gain * (aerial_phase_rayleigh(mu) * a.sun_irradiance + a.ambient);
     vec3 src_m = a.gain * (aerial_phase_mie(mu, a.mie_g) * a.sun_irradiance + a.ambient);
+    vec2 rho0 = aerial_densities(a, y0);
+    vec2 k = vec2(v.y) / a.heights;
+    float ds = d / float(AERIAL_STEPS);
+    vec2 q = exp(-k * ds);
+    vec2 rho_mid = rho0 * exp(-k * (0.5 * ds));
+    vec2 q_start = vec2(1.0);
     vec3 sum = vec3(0.0);
     vec3 t_prev = vec3(1.0);
     for (int i = 0; i < AERIAL_STEPS; ++i) {
-        float s1 = d * (float(i + 1) / float(AERIAL_STEPS));
-        float sm = d * ((float(i) + 0.5) / float(AERIAL_STEPS));
-        vec3 t_next = aerial_transmittance(a, y0, v, s1);
-        vec2 rho = aerial_densities(a, y0 + sm * v.y);
+        float s1 = ds * float(i + 1);
+        vec2 q_end = q_start * q;
+        vec2 x = k * s1;
+        vec2 f;
+        f.x = abs(x.x) < 1e-3 ? s1 * (1.0 - 0.5 * x.x + x.x * x.x / 6.0) : (1.0 - q_end.x) / k.x;
+        f.y = abs(x.y) < 1e-3 ? s1 * (1.0 - 0.5 * x.y + x.y * x.y / 6.0) : (1.0 - q_end.y) / k.y;
+        vec3 t_next = exp(-(rho0.x * f.x * a.rayleigh + rho0.y * f.y * a.mie_extinction));
+        vec2 rho = rho_mid * q_start;
         vec3 sig_e = rho.x * a.rayleigh + rho.y * a.mie_extinction;
         vec3 src = rho.x * a.rayleigh * src_r + rho.y * a.mie_scattering * src_m;
         vec3 ratio = mix(vec3(0.0), src / max(sig_e, vec3(1e-30)), greaterThan(sig_e, vec3(0.0)));
         sum += ratio * (t_prev - t_next);
         t_prev = t_next;
+        q_start = q_end;
     }
     return sum;
 }
