@@ -1,10 +1,15 @@
 """Reference path tracer: seconds per sample per pixel (Mitsuba 3, llvm_ad_rgb).
 
     python benchmarks/bench_reference.py [SCENE ...] [--width 320 --height 240 --spp 32]
+    python benchmarks/bench_reference.py --compare [SCENE] [--spp 64]
 
 SCENE: a comparison scene name (backlit-shrub, front-tree, stand, tiny), a scene file, or
-"default" (the default scene; front-tree until it exists). Prints one JSON line per scene;
-the numbers go into docs/benchmarks.md ("Reference") by hand. Measured, not asserted.
+"default" (the default meadow). Prints one JSON line per scene; the numbers go into
+docs/benchmarks.md ("Reference") by hand. Measured, not asserted.
+
+--compare: ``lumifolia compare`` end to end from a cold cache (a fresh temporary folder):
+wall seconds of the bake (per part), the reference, our two renders and the total, with the
+load average before and after (the machine is shared: wall time depends on the load).
 """
 
 from __future__ import annotations
@@ -27,15 +32,7 @@ def bench(name: str, width: int, height: int, spp: int, spp_per_pass: int) -> di
 
     variant = ensure_variant()
     t = time.perf_counter()
-    if name == "default":
-        try:
-            from lumifolia.scene import default_scene
-
-            scene = default_scene()
-        except ImportError:  # the default scene does not exist yet
-            scene = load_compare_scene("front-tree")
-    else:
-        scene = load_compare_scene(name)
+    scene = load_compare_scene(None if name == "default" else name)
     t_scene = time.perf_counter() - t
     t = time.perf_counter()
     mscene = mi.load_dict(export_scene(scene, None, width, height, spp_per_pass))
@@ -69,14 +66,64 @@ def bench(name: str, width: int, height: int, spp: int, spp_per_pass: int) -> di
     }
 
 
+def bench_compare(name: str, width: int, height: int, spp: int, quality: str) -> dict:
+    """``lumifolia compare`` from a cold cache, timed by phase."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    from lumifolia.baked import BakeSettings
+    from lumifolia.reference.commands import load_compare_scene
+    from lumifolia.reference.compare import compare
+
+    load_before = os.getloadavg()
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["LUMIFOLIA_CACHE"] = str(Path(tmp) / "cache")
+        scene = load_compare_scene(None if name == "default" else name)
+        t_scene = time.perf_counter() - t0
+        r = compare(
+            scene,
+            None,
+            width,
+            height,
+            spp,
+            Path(tmp) / "out",
+            progress=False,
+            bake_settings=BakeSettings.draft() if quality == "draft" else BakeSettings(),
+        )
+    return {
+        "scene": r["scene"],
+        "width": width,
+        "height": height,
+        "spp": spp,
+        "quality": quality,
+        "seconds_load_scene": round(t_scene, 1),
+        "seconds": {k: round(v, 1) for k, v in r["seconds"].items()},
+        "seconds_wall_total": round(time.perf_counter() - t0, 1),
+        "cpu_seconds_process": round(time.process_time() - c0, 1),
+        "loadavg_before": load_before,
+        "loadavg_after": os.getloadavg(),
+        "level_source": r["level_source"],
+        "levels": r["levels"],
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("scenes", nargs="*", default=["default"])
+    ap.add_argument("--compare", action="store_true", help="time lumifolia compare end to end")
+    ap.add_argument("--quality", choices=["draft", "final"], default="draft")
     ap.add_argument("--width", type=int, default=320)
     ap.add_argument("--height", type=int, default=240)
     ap.add_argument("--spp", type=int, default=32)
     ap.add_argument("--spp-per-pass", type=int, default=16)
     a = ap.parse_args()
+    if a.compare:
+        for name in a.scenes:
+            print(json.dumps(bench_compare(name, a.width, a.height, a.spp, a.quality)), flush=True)
+        return
     for name in a.scenes:
         print(json.dumps(bench(name, a.width, a.height, a.spp, a.spp_per_pass)), flush=True)
 

@@ -72,7 +72,11 @@ def _poly2(n: np.ndarray) -> np.ndarray:
 class _Lighting:
     """Sky SH, sky irradiance (order 3: the clamped cosine is ~band-limited to l ≤ 2), the sun."""
 
-    def __init__(self, scene: Scene, order: int, sun_grid: SunGrid | None):
+    def __init__(self, scene: Scene, order: int, sun_grid: SunGrid | None, clamp: bool = True):
+        # clamp: a real sky's irradiance is ≥ 0 but its band-limited fit can ring below zero
+        # on downward normals; the clamp removes that. Off, the environments are exactly
+        # linear in the sky's SH (what the relighting operator needs, envlight/relight.py).
+        self.clamp = clamp
         self.sky = sky_coeffs(scene, order)
         self.irr3 = sh.convolve_clamped_cosine(sky_coeffs(scene, 3))
         sun = scene.sky.sun
@@ -92,7 +96,8 @@ class _Lighting:
         )[0]
 
     def sky_irradiance(self, n: np.ndarray) -> np.ndarray:
-        return np.maximum(_poly2(n) @ self.poly, 0.0)
+        e = _poly2(n) @ self.poly
+        return np.maximum(e, 0.0) if self.clamp else e
 
     def shade(self, s: Surface) -> np.ndarray:
         """Radiance a hit sends back along the ray: one bounce of sky + sun (see module doc)."""
@@ -139,11 +144,15 @@ def local_environments_flat(
     occ: OcclusionScene | None = None,
     subset: np.ndarray | None = None,
     rotation: np.ndarray | None = None,
+    clamp: bool = True,
+    sun_grid: SunGrid | None = None,
 ) -> np.ndarray:
     """World-frame local environments of all instances in scene order, (N, n², 3) float32.
 
     ``subset``: only these instance indices (rows in that order); ``rotation`` (3, 3) turns
-    the direction set (an independent estimate, e.g. to measure the sampling noise).
+    the direction set (an independent estimate, e.g. to measure the sampling noise);
+    ``clamp=False``: no clamp of the bounce's sky irradiance (exactly linear in the sky SH);
+    ``sun_grid``: a sun transmittance grid already built for this geometry and sun direction.
     """
     from tqdm import tqdm
 
@@ -153,8 +162,10 @@ def local_environments_flat(
     out = np.zeros((n, order * order, 3), np.float32)
     if n == 0:
         return out
-    grid = SunGrid(occ, scene, scene.sky.sun.direction) if scene.sky.sun is not None else None
-    light = _Lighting(scene, order, grid)
+    grid = None
+    if scene.sky.sun is not None:
+        grid = sun_grid or SunGrid(occ, scene, scene.sky.sun.direction)
+    light = _Lighting(scene, order, grid, clamp)
     dirs = fibonacci_sphere(n_dirs)
     if rotation is not None:
         dirs = dirs @ np.asarray(rotation, np.float64).T
