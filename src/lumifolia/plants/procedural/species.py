@@ -70,6 +70,7 @@ def bark_material(name: str = "bark", texture: str = "default") -> Material:
     m = Material(name=name, kind="bark", base_color=np.ones(3, np.float32), color_texture=col,
                  normal_texture=nrm, texture_files=[f"procedural:bark/{texture}"])
     m.provenance["kind"] = "species"
+    m.provenance["kind_reason"] = "built-in procedural species"
     return finish_material(m)
 
 
@@ -81,6 +82,7 @@ def leaf_material(name: str = "leaves", texture: str = "broadleaf", *,
                  normal_texture=nrm, texture_files=[f"procedural:leaf/{texture}"],
                  alpha_mode="MASK", alpha_cutoff=0.5, double_sided=True)
     m.provenance["kind"] = "species"
+    m.provenance["kind_reason"] = "built-in procedural species"
     if schlick is not None:
         m.schlick = schlick
         m.provenance.update(roughness="species", isotropy="species", f0="species")
