@@ -81,6 +81,9 @@ def _meadow_variant(
 
 
 def gallery(a: argparse.Namespace) -> dict:
+    from PIL import Image
+
+    from lumifolia.cache import atomic_path
     from lumifolia.render.image_io import read_exr, save_image
     from lumifolia.scene import shipped_scene_path
     from lumifolia.sky import load_skylight
@@ -97,16 +100,24 @@ def gallery(a: argparse.Namespace) -> dict:
         "backlit": [str(_meadow_variant(quarry, (0.0, 18.0), sun_az, "backlit", work))],
         "low_sun": [str(_meadow_variant(quarry, (0.0, 18.0), sun_az + 180.0, "low_sun", work))],
     }
-    size = ["--width", str(a.width), "--height", str(a.height)]
-    out: dict = {"views": {}, "sun_azimuth_deg": sun_az}
+    size = ["--width", str(a.width), "--height", str(a.height), "--quality", a.quality]
+    out: dict = {"views": {}, "sun_azimuth_deg": sun_az, "quality": a.quality}
     for name, args in views.items():
         _log(f"gallery: {name}")
         exr = work / f"gallery_{name}.exr"
         info = _render(args + size, exr, a.force)
         if "error" not in info:
             png = Path(a.out) / f"gallery_{name}.png"
-            save_image(png, read_exr(exr))  # the default display transform, auto exposure
+            hdr = read_exr(exr)
+            save_image(png, hdr)  # the default display transform, auto exposure
+            # "before" of the display transform: the same frame through the old ACES fit
+            before = Path(a.out) / f"gallery_{name}_before_aces.png"
+            with atomic_path(before) as tmp:
+                Image.fromarray(T.to_uint8(T.tonemap(hdr[..., :3], display="aces"))).save(
+                    tmp, format="png"
+                )
             info["png"] = str(png)
+            info["png_before"] = str(before)
         out["views"][name] = info
     return out
 
@@ -420,6 +431,12 @@ def main(argv: list[str] | None = None) -> int:
         s.add_argument("--yaw", type=float, default=0.0, help="aerial: view azimuth, degrees")
         s.add_argument("--pitch", type=float, default=-2.0, help="aerial: view pitch, degrees")
         s.add_argument("--reps", type=int, default=15, help="cost: timed repetitions")
+        s.add_argument(
+            "--quality",
+            choices=("draft", "final"),
+            default="final",
+            help="render: the CLI's --quality",
+        )
         s.set_defaults(fn=fn)
     a = p.parse_args(argv)
     print(json.dumps(a.fn(a)))
