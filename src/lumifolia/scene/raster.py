@@ -171,7 +171,11 @@ def read_dem(
             rows, cols = int(round(win.height)), int(round(win.width))
             check_limit("terrain_vertices", rows * cols, f"{path}")
             try:
-                data = src.read(1, window=win, masked=True).astype(np.float64)
+                # plain read + nodata compare: a masked read is ~3× slower here
+                data = src.read(1, window=win).astype(np.float64)
+                if src.nodata is not None and not np.isnan(src.nodata):
+                    data[data == np.float64(np.float32(src.nodata))] = np.nan
+                    data[data == src.nodata] = np.nan
             except Exception as exc:  # GDAL read errors of a truncated/damaged file
                 raise InputFileError(path, f"cannot read the DEM's pixels ({exc})") from exc
             px = spacing if spacing is not None else sx
@@ -205,7 +209,11 @@ def read_dem(
             data = np.ma.masked_invalid(dst)
             px = float(resolution)
             first = (dst_t.c + 0.5 * resolution, dst_t.f - 0.5 * resolution) if georef else None
-    heights = np.ma.masked_invalid(data).filled(np.nan) * height_scale
+    heights = (
+        np.ma.masked_invalid(data).filled(np.nan) * height_scale
+        if np.ma.isMaskedArray(data)
+        else data * height_scale
+    )
     bad = ~np.isfinite(heights)
     filled = 0
     if bad.any():

@@ -138,22 +138,27 @@ def survey_block(
         raise InputFileError(
             path, f"no species column {scol!r} (columns: {', '.join(map(str, pts.columns))})"
         )
-    raw = ["" if s is None else str(s).strip() for s in pts.columns[scol]]
+    raw = np.array(["" if s is None else str(s).strip() for s in pts.columns[scol]], dtype=object)
     names = np.empty(n, dtype=object)
     n_unmapped = 0
-    for i, s in enumerate(raw):
+    # map each distinct value once (a survey has few species and many rows)
+    values, inverse = np.unique(raw.astype(str), return_inverse=True)
+    for k, s in enumerate(values):
+        s = str(s)
         target = smap.get(s) if smap is not None else (s if s in species else None)
+        rows = inverse == k
         if target is None:
             if unmapped == "error":
+                i = int(np.argmax(rows))
                 hint = "species_map" if smap is not None else "the declared species"
                 raise InputFileError(
                     path,
                     f"{pts.labels[i]}: species {s!r} is not in {hint} "
                     f'({", ".join(sorted(smap or species))}); unmapped = "drop" drops such rows',
                 )
-            n_unmapped += 1
-            keep[i] = False
-        names[i] = target
+            n_unmapped += int(rows.sum())
+            keep &= ~rows
+        names[rows] = target
     # sizes
     hcol = v.get(g, gp, "height_column", str, None)
     ccol = v.get(g, gp, "crown_column", str, None)
