@@ -202,3 +202,48 @@ def test_weights_from_landcover_codes():
     assert 0.0 < edge[0, CLASS_INDEX["forest_floor"]] < 1.0  # softened border
     with pytest.raises(LumifoliaError, match="class codes"):
         weights_from_landcover(np.array([[30, 12]]))
+
+
+def test_grey_material_under_a_constant_sky_is_rho_times_l(gl_ctx):
+    # Issue 14's pin: a grey ground of albedo ρ under a constant sky L reflects ρ·L. Every
+    # layer constant ρ, flat normal maps: the tiled, blended albedo must be ρ for any weights
+    # (the blend keeps the mean and a constant has no deviation), the normal N itself; then
+    # Lambert under the constant sky's irradiance E = π·L gives ρ/π·E = ρ·L.
+    rho, radiance = 0.23, np.array([1.7, 2.1, 2.9])
+    n = 16
+    alb = np.full((4, n, n, 4), rho, np.float32)
+    nrm = np.zeros((4, n, n, 4), np.float32)
+    nrm[..., 2] = 1.0
+    ta = gl_ctx.texture_array((n, n, 4), 4, alb.tobytes(), dtype="f4")
+    tn = gl_ctx.texture_array((n, n, 4), 4, nrm.tobytes(), dtype="f4")
+    for t in (ta, tn):
+        t.filter = (moderngl.LINEAR, moderngl.LINEAR)
+    rng = np.random.default_rng(9)
+    m = 512
+    w = rng.random((m, 4)) * (rng.random((m, 4)) > 0.3)
+    w[w.sum(1) == 0, 0] = 1.0
+    w /= w.sum(1, keepdims=True)
+    xz = rng.uniform(-500, 500, (m, 2))
+    in0 = np.concatenate([xz, np.zeros((m, 2))], 1)
+    prelude = (
+        "uniform sampler2DArray u_a; uniform sampler2DArray u_n;\n"
+        "const vec3 MEANS[4] = vec3[4](vec3(0.23), vec3(0.23), vec3(0.23), vec3(0.23));\n"
+        "const float TILES[4] = float[4](1.5, 2.0, 4.0, 2.5);\n"
+        f"const vec3 L_SKY = vec3({radiance[0]}, {radiance[1]}, {radiance[2]});"
+    )
+    expr = (
+        "vec4(ground_albedo(u_a, MEANS, TILES, in0.xy, in1) / 3.14159265 * (3.14159265 * L_SKY)"
+        " * max(dot(ground_normal(u_n, TILES, in0.xy, in1, vec3(0, 1, 0), vec3(1, 0, 0),"
+        " vec3(0, 0, 1)), vec3(0, 1, 0)), 0.0), 1.0)"
+    )
+    got = evaluate(
+        gl_ctx,
+        ["ground_material.glsl"],
+        expr,
+        [in0, w],
+        textures={"u_a": ta, "u_n": tn},
+        prelude=prelude,
+    )[:, :3]
+    np.testing.assert_allclose(got, np.broadcast_to(rho * radiance, got.shape), rtol=1e-5)
+    ta.release()
+    tn.release()
