@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import tempfile
 import warnings
 from collections.abc import Iterator
@@ -87,8 +88,13 @@ def _capture_native_stderr() -> Iterator[list[str]]:
             lines.extend(line.strip() for line in text.splitlines() if line.strip())
 
 
+_URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]+:/")
+
+
 def _sniff(path: Path) -> str:
     """'hdr' or 'exr' from the file's magic bytes; raise for missing/empty/other files."""
+    if _URL.match(str(path)) and not path.exists():  # Path("http://h/x") reads "http:/h/x"
+        raise InputFileError(path, "is a URL: skies are read from local files only")
     if not path.exists():
         raise InputFileError(path, "file not found")
     if path.is_dir():
