@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from meshes import bark, leaf, model, quad
 
 from lumifolia.errors import LumifoliaError
 from lumifolia.plants import simplify
@@ -11,8 +12,6 @@ from lumifolia.transfer import run_transfer
 from lumifolia.transfer.measure import crown_means, irradiance_luminance
 from lumifolia.transfer.reproject import transfer_for_level
 from lumifolia.transfer.types import Transfer
-
-from meshes import bark, leaf, model, quad
 
 
 def _linear_transfer(m, order=2, slope=(0.3, -0.2, 0.1)):

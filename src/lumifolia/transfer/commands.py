@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import resource
 
-from lumifolia.cli import add_json_flag, set_handler
+from lumifolia.cli import add_json_flag, count, int_in_range, set_handler
 from lumifolia.errors import LumifoliaError
+from lumifolia.transfer import guard
 
 
 def register(subparsers) -> None:
@@ -18,10 +19,31 @@ def register(subparsers) -> None:
         "species, ray-cast with Embree; cached by content hash and resumable.",
     )
     p.add_argument("plant", help="plant file (.obj, .glb, .gltf, species .toml) or species name")
-    p.add_argument("--order", type=int, default=5, help="SH order, 3–6 (default 5)")
-    p.add_argument("--samples", type=int, default=1024, help="directions per vertex (default 1024)")
-    p.add_argument("--bounces", type=int, default=2, help="interreflection bounces (default 2)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the direction rotations")
+    # Range- and limit-checked while parsing (NaN, fractions, negatives refused; one line, exit 2).
+    p.add_argument(
+        "--order",
+        type=int_in_range(1, guard.MAX_ORDER),
+        default=5,
+        help=f"SH order, 1–{guard.MAX_ORDER} (3–6 recommended, default 5)",
+    )
+    p.add_argument(
+        "--samples",
+        type=count("prt_samples", lo=guard.MIN_SAMPLES),
+        default=1024,
+        help="directions per vertex (default 1024; limit LUMIFOLIA_MAX_PRT_SAMPLES)",
+    )
+    p.add_argument(
+        "--bounces",
+        type=int_in_range(0, guard.MAX_BOUNCES),
+        default=2,
+        help=f"interreflection bounces, 0–{guard.MAX_BOUNCES} (default 2)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int_in_range(0, guard.MAX_SEED),
+        default=0,
+        help="seed of the direction rotations (≥ 0)",
+    )
     p.add_argument(
         "--cache-dir", default=None, help="cache folder (default: user cache / transfer)"
     )
@@ -52,8 +74,6 @@ def _load(spec: str):
 def _handle(args: argparse.Namespace) -> dict:
     from lumifolia.transfer.compute import run_transfer
 
-    if not 1 <= args.order <= 8:
-        raise LumifoliaError(f"--order must be 1..8 (3–6 recommended), got {args.order}")
     model = _load(args.plant)
     run = run_transfer(
         model,

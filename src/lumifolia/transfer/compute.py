@@ -21,6 +21,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
+import warnings
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,12 +29,12 @@ from pathlib import Path
 import numpy as np
 
 from lumifolia import sh
-from lumifolia.cache import atomic_save_npz, load_npz
+from lumifolia.cache import atomic_save_npz, load_npz_or_heal
 from lumifolia.errors import LumifoliaError
 from lumifolia.plants.model import PlantModel
-from lumifolia.transfer import bounce, kernels, store
+from lumifolia.transfer import bounce, guard, kernels, store
 from lumifolia.transfer.directions import fibonacci_sphere, random_rotations
-from lumifolia.transfer.geometry import FlatMesh, flatten
+from lumifolia.transfer.geometry import FlatMesh, flatten, is_two_sided
 from lumifolia.transfer.raycast import RayCaster, caster_for_mesh
 from lumifolia.transfer.types import Transfer
 
@@ -42,6 +43,10 @@ OFFSET_FRACTION = 1e-4
 INTERPOLATIONS = ("stochastic", "barycentric")
 CHUNK_DIRECTIONS = 1 << 21
 RAW_KEYS = ("raw_cpu", "raw_wall", "raw_input_cpu", "raw_input_wall")  # see _time_raw
+
+
+class CacheWarning(UserWarning):
+    """A damaged transfer cache entry was found, removed and is being recomputed."""
 
 
 @dataclass
@@ -236,17 +241,8 @@ def _chunks(
     return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
-def _validate(order: int, samples: int, bounces: int, interpolation: str) -> None:
-    if not 1 <= int(order) <= 8:
-        raise LumifoliaError(f"SH order must be 1..8 (3–6 recommended), got {order}")
-    if int(samples) < 16:
-        raise LumifoliaError(f"samples must be ≥ 16 directions per vertex, got {samples}")
-    if not 0 <= int(bounces) <= 16:
-        raise LumifoliaError(f"bounces must be 0..16, got {bounces}")
-    if interpolation not in INTERPOLATIONS:
-        raise LumifoliaError(
-            f"interpolation must be one of {INTERPOLATIONS}, got {interpolation!r}"
-        )
+def _validate(order, samples, bounces, interpolation, seed=0) -> tuple:
+    return guard.validate_settings(order, samples, bounces, seed, interpolation, INTERPOLATIONS)
 
 
 def run_transfer(
@@ -268,7 +264,22 @@ def run_transfer(
     alpha_crop: bool = True,
 ) -> TransferRun:
     """compute_transfer with a report: timings, ray counts, cache use, raw Embree rate."""
-    _validate(order, samples, bounces, interpolation)
+    order, samples, bounces, seed = _validate(order, samples, bounces, interpolation, seed)
+    # Sizes first: a run that cannot fit (rays, memory, cache room) is refused before anything
+    # big is allocated or traced.
+    nv_model = int(model.n_vertices)
+    n_two = sum(p.n_vertices for p in model.parts if is_two_sided(p.material))
+    est = guard.estimate(
+        nv_model,
+        n_two,
+        samples,
+        order,
+        bounces,
+        1 if interpolation == "stochastic" else 3,
+        CHUNK_DIRECTIONS,
+        threads,
+    )
+    guard.check_resources(est, f"PRT of {model.name!r} ({nv_model:,} vertices × {samples})")
     t_start = time.perf_counter()
     c_start = time.process_time()
     settings = {
@@ -291,8 +302,11 @@ def run_transfer(
             tr = store.load_transfer(path)
             if tr.input_hash == digest:
                 return TransferRun(tr, path, True, time.perf_counter() - t_start)
-        except LumifoliaError:
-            pass  # unreadable cache: recompute and overwrite it
+        except LumifoliaError as exc:  # damaged cache entry: say so, remove it, recompute
+            warnings.warn(f"{exc}: removed, recomputing", CacheWarning, stacklevel=2)
+            path.unlink(missing_ok=True)
+    if use_cache:
+        guard.check_cache_dir(cdir, est["output_bytes"])
 
     timings: dict = {}
     t0, c0 = time.perf_counter(), time.process_time()
@@ -324,14 +338,16 @@ def run_transfer(
         for i, (a, b) in enumerate(chunks):
             f = pdir / f"chunk_{i:05d}_{a}_{b}.npz"
             if f.is_file():
-                try:
-                    got = load_npz(f)
-                    if all(k in got for k in CHUNK_KEYS):
-                        results[i] = got
-                        continue
-                except Exception:
-                    pass
-                f.unlink(missing_ok=True)  # damaged or of an older layout: trace it again
+                got = load_npz_or_heal(f, "transfer chunk")  # damaged: warned and removed
+                if got is not None and all(k in got for k in CHUNK_KEYS):
+                    results[i] = got
+                elif got is not None:
+                    warnings.warn(
+                        f"{f}: transfer chunk of another layout: removed, recomputing",
+                        CacheWarning,
+                        stacklevel=2,
+                    )
+                    f.unlink(missing_ok=True)
     resumed = len(results)
 
     # The raw Embree rate is taken on the rays of ~1 chunk in 16, spread over the run (the same
@@ -473,7 +489,7 @@ def bounce_operator(
     Returns the sparse bounce operator W (2V × 2V, rows/cols 2·vertex + side) and the flattened
     mesh; for tests and for other stages that want to push their own light through the plant.
     """
-    _validate(1, samples, 0, interpolation)
+    _, samples, _, seed = _validate(1, samples, 0, interpolation, seed)
     ctx = _make_context(
         model,
         1,

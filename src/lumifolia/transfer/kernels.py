@@ -14,8 +14,36 @@ Embree (hit = (1-u-v)·v0 + u·v1 + v·v2).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
-from numba import njit
+from numba import njit as _numba_njit
+
+
+def njit(**options):
+    """numba.njit with ``cache=True`` that still compiles where no cache folder can be written.
+
+    Numba picks a cache folder when a function is decorated (next to this file, else the user's
+    cache or NUMBA_CACHE_DIR) and raises RuntimeError at *import* when none is writable — a
+    read-only install with an unwritable HOME would then break every command. Without a cache
+    the kernels compile in each process (a few seconds) instead.
+    """
+
+    def wrap(fn):
+        try:
+            return _numba_njit(**options)(fn)
+        except RuntimeError as exc:
+            if not options.get("cache"):
+                raise
+            warnings.warn(
+                f"Numba cannot cache {fn.__name__} ({exc}); compiling it in each process",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            return _numba_njit(**{**options, "cache": False})(fn)
+
+    return wrap
+
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
