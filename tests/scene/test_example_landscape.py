@@ -89,3 +89,24 @@ def test_generator_is_reproducible(tmp_path):
         assert (tmp_path / name).read_bytes() == (
             EXAMPLE.parent / "landscape" / name
         ).read_bytes(), name
+
+
+def test_cli_scene_info_json(capsys):
+    """`lumifolia scene info examples/landscape.toml --json` with the real procedural species:
+    exactly one JSON object on stdout."""
+    import json
+
+    from lumifolia.cli import main
+
+    assert main(["scene", "info", str(EXAMPLE), "--json"]) == 0
+    out, err = capsys.readouterr()
+    info = json.loads(out)
+    assert info["instances"] == 2800
+    t = info["terrain"]
+    assert t["crs"] == "EPSG:32632" and t["extent_m"] == [-1000.0, 1000.0, -1000.0, 1000.0]
+    w, s, e, n = t["map_extent"]
+    assert abs(w - 482535.13) < 0.01 and abs(n - 5467987.89) < 0.01 and abs(e - w - 2000) < 1e-6
+    assert abs(t["location"]["latitude"] - 49.355) < 0.01
+    assert info["survey"][0]["placed"] == 2800 and info["survey"][0]["outside_dropped"] == 0
+    assert info["sun"] is not None  # the physical sky at the DEM's place has a sun in June
+    assert "Traceback" not in err
