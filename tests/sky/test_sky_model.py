@@ -318,3 +318,49 @@ def test_comparison_command_reproduces_the_documented_table(tmp_path, sky_dir, c
         img = iio.imread(out / name)
         assert img.ndim == 3 and img.shape[0] > 300 and img.shape[1] > 700
         assert img[..., :3].std() > 10  # drawn, not blank
+
+
+def test_rgb_photometry_matches_mitsubas_spectral_model():
+    """Our lux scale (683 · 106.857 × Mitsuba's RGB luminance) against the spectral variant
+    of the same emitter integrated against CIE ȳ (10 nm steps): within 2 % at 60° and at a
+    horizon sun (measured 0.7 % and 1.3 %). So the bright horizon sky (≈ 2500 lx at 0.2°)
+    is Hosek–Wilkie's own, not a unit slip."""
+    import drjit as dr
+    import mitsuba as mi
+
+    from lumifolia.sky.measure import pixel_geometry
+
+    w = 64
+    dirs, omega = pixel_geometry(w, w // 2)
+    d = dirs[: w // 4].reshape(-1, 3)
+    cosw = np.maximum(d[:, 1], 0) * np.repeat(omega[: w // 4, 0], w)
+    lux_per_unit = 683.0 * hosek.MITSUBA_CIE_Y_INTEGRAL / hosek.BROADBAND_PER_MITSUBA
+    lams = np.arange(365.0, 845.0, 10.0)  # 48 wavelengths, 4 per evaluation
+
+    for el in (60.0, 0.2):
+        sun = _sun(40.0, el)
+        e_rgb = float((luminance(hosek.sky_radiance(d, sun)) * cosw).sum()) * lux_per_unit
+        before = mi.variant()
+        mi.set_variant("llvm_ad_spectral")
+        try:
+            s = hosek._TO_ZUP @ sun
+            em = mi.load_dict(
+                {"type": "sunsky", "sun_direction": [float(v) for v in s], "sun_scale": 0.0}
+                | {"turbidity": 3.0, "albedo": 0.2}
+            )
+            dz = d @ hosek._TO_ZUP.T
+            e_spec = 0.0
+            for group in lams.reshape(-1, 4):  # a spectral sample carries 4 wavelengths
+                si = dr.zeros(mi.SurfaceInteraction3f, dz.shape[0])
+                si.wi = mi.Vector3f(-dz[:, 0], -dz[:, 1], -dz[:, 2])
+                si.wavelengths = mi.Spectrum(*(float(v) for v in group))
+                radiance = np.asarray(em.eval(si))  # (4, n)
+                ybar = np.array(
+                    [np.asarray(mi.cie1931_y(mi.Float(float(v)))).ravel()[0] for v in group]
+                )
+                e_spec += float(((radiance * cosw).sum(axis=1) * ybar).sum()) * 10.0
+            e_spec *= 683.0
+        finally:
+            if before:
+                mi.set_variant(before)
+        assert np.isclose(e_rgb, e_spec, rtol=0.02), (el, e_rgb, e_spec)
