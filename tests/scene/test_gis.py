@@ -419,3 +419,37 @@ def test_shipped_dem_is_georeferenced():
         warnings.simplefilter("error")
         e, n = t.geo.to_map(np.array([-1000.0]), np.array([-1000.0]))
     assert np.allclose([e[0], n[0]], [482522.63 + 12.5, 5468000.39 - 12.5], atol=0.01)
+
+
+def test_resampled_dem_is_exact_on_a_plane_and_stays_georeferenced(dem):
+    """Bilinear resampling of a plane (h = 100 + 0.1·(E − W0)) to 10 m is the plane again."""
+    t = load_terrain(dem, resolution=10.0, zero_base=False)
+    assert t.spacing == 10.0 and t.heights.shape == (102, 102)  # floor(1025 m / 10 m)
+    rows, cols = t.heights.shape
+    e, _ = t.geo.to_map(t.positions[:, 0], t.positions[:, 2])
+    inner = (e > W0 + 15) & (e < W0 + NPIX * RES - 15)  # away from the edge pixels
+    assert np.allclose(t.positions[inner, 1], 100 + 0.1 * (e[inner] - W0), atol=1e-3)
+    # sample centres of the new grid: first at W0 + 5 m
+    e0, n0 = t.geo.to_map(t.origin[0], t.origin[1])
+    assert np.isclose(e0, W0 + 5.0) and np.isclose(n0, N0 - 5.0)
+
+
+def test_bounds_and_layers_errors(tmp_path, dem):
+    with pytest.raises(InputFileError, match=r"dem\.tif: bounds .* do not overlap the DEM"):
+        load_terrain(dem, bounds=(0.0, 0.0, 10.0, 10.0))
+    t = load_terrain(dem, bounds=(W0 + 100, N0 - 600, W0 + 600, N0 - 100))
+    assert t.heights.shape == (20, 20)  # whole 25 m pixels: 500 m / 25
+    e, n = utm_points()
+    g = write_points(tmp_path / "two.gpkg", e, n, "EPSG:32632", tree_fields(), layer="a")
+    write_points(
+        g, e[:2], n[:2], "EPSG:32632", {k: v[:2] for k, v in tree_fields().items()}, layer="b"
+    )
+    f = scene_file(tmp_path, "two.gpkg", SURVEY)
+    with pytest.raises(
+        InputFileError, match=r"two\.gpkg: holds 2 layers \(a, b\): name one with layer"
+    ):
+        load_scene(f, model_loader=model_loader)
+    s = load_scene(
+        scene_file(tmp_path, "two.gpkg", SURVEY + 'layer = "b"\n'), model_loader=model_loader
+    )
+    assert s.n_instances == 2
