@@ -154,3 +154,41 @@ def check_memory(bytes_needed: float, what: str, flag: str | None = None) -> Non
             f"{what}: needs about {mib:,.0f} MiB of memory but only {avail / 2**20:,.0f} MiB "
             "is available (close other programs or make the input smaller)"
         )
+
+
+def registry(complete: bool = False) -> dict[str, Limit]:
+    """Every limit defined so far; ``complete`` first imports every lumifolia module.
+
+    Areas define their own limits at import (``limits.define`` in their module), so the full
+    list needs them imported: that is what docs/limits.md is generated from.
+    """
+    if complete:
+        import importlib
+        import pkgutil
+
+        import lumifolia
+
+        for info in pkgutil.walk_packages(lumifolia.__path__, "lumifolia."):
+            importlib.import_module(info.name)
+    return limits()
+
+
+def markdown_table(entries: dict[str, Limit] | None = None) -> str:
+    """The limits as a Markdown table (docs/limits.md): name, default, what, how to raise."""
+    entries = limits() if entries is None else entries
+    lines = [
+        "| limit | default | what it counts | raise it with |",
+        "|---|---:|---|---|",
+    ]
+    for name in sorted(entries):
+        lim = entries[name]
+        lines.append(f"| `{name}` | {lim.default:,} | {lim.what} | `{env_var(name)}=N` |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # python -m lumifolia.limits: the table for docs/limits.md
+    # run as __main__ this file is a second copy of the module: use the registry the
+    # other modules define into
+    from lumifolia import limits as _registry
+
+    print(_registry.markdown_table(_registry.registry(complete=True)))
