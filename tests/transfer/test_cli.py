@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from lumifolia.cli import main
 
 
@@ -52,4 +54,8 @@ def test_prt_json_report_and_cache(tmp_path, capsys):
 def test_prt_bad_input_exits_2(tmp_path, capsys):
     assert main(["prt", str(tmp_path / "nope.obj"), "--json"]) == 2
     assert "nope.obj" in capsys.readouterr().err
-    assert main(["prt", "grass", "--order", "0", "--json"]) == 2
+    # --order is range-checked while parsing: argparse exits 2 from inside main.
+    with pytest.raises(SystemExit) as exc:
+        main(["prt", "grass", "--order", "0", "--json"])
+    assert exc.value.code == 2
+    assert "--order" in capsys.readouterr().err
