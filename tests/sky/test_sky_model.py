@@ -360,7 +360,6 @@ def test_rgb_photometry_matches_mitsubas_spectral_model():
                 )
                 e_spec += float(((radiance * cosw).sum(axis=1) * ybar).sum()) * 10.0
             e_spec *= 683.0
-        finally:
-            if before:
-                mi.set_variant(before)
+        finally:  # leave an RGB variant active for whoever runs next in this process
+            mi.set_variant(before or "llvm_ad_rgb")
         assert np.isclose(e_rgb, e_spec, rtol=0.02), (el, e_rgb, e_spec)
