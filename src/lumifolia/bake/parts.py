@@ -42,6 +42,19 @@ def bake_transfer(
     return run.transfer, bool(run.cached), Path(run.cache_path)
 
 
+def bake_level_transfer(level0: PlantModel, transfer0: Transfer, level: PlantModel) -> Transfer:
+    """Transfer for a coarser level's vertices, reprojected from level 0's.
+
+    ``transfer.reproject.transfer_for_level`` (k-nearest gather, crown mean matched to level
+    0): docs/prt.md measured it against recomputing on the level's own mesh — exact crown
+    means where recomputing is 12–33 % too bright in the leaves, and 20–30× faster (so it is
+    not cached: it is derived from the cached level-0 transfer in a fraction of a second).
+    """
+    from lumifolia.transfer.reproject import transfer_for_level
+
+    return transfer_for_level(level0, transfer0, level)
+
+
 def bake_terrain(
     scene: Scene, settings: BakeSettings, cache_dir: Path
 ) -> tuple[np.ndarray, bool, Path | None]:

@@ -5,7 +5,8 @@ an interrupted bake resumes from the parts — and, for PRT, the chunks — alre
 
     levels      per distinct model, the level chain (``lod.levels.mesh_levels``; recomputed,
                 it costs well under a second and its inputs are the model itself)
-    transfer    PRT per level mesh (``transfer.run_transfer``: <cache>/transfer)
+    transfer    PRT of level 0 (``transfer.run_transfer``: <cache>/transfer); coarser levels
+                reprojected from it (``transfer.reproject.transfer_for_level``, not cached)
     terrain     the terrain's sky-visibility transfer (<cache>/envlight/terrain-*.npz)
     lighting    local environments → clusters → interpolation (<cache>/envlight/env-*, lighting-*)
     impostors   the far level's atlas per distinct model (<cache>/impostors)
@@ -23,6 +24,7 @@ from tqdm import tqdm
 
 from lumifolia.bake.parts import (
     bake_impostor_part,
+    bake_level_transfer,
     bake_levels,
     bake_lighting,
     bake_terrain,
@@ -96,14 +98,17 @@ def bake(
         t = time.perf_counter()
         for sp in distinct:
             bs = by_model[id(sp.model)]
-            for k, level in enumerate(bs.levels):
-                if k > 0 and level is bs.levels[0]:
-                    bs.transfers[k] = bs.transfers[0]  # the chain fell back to the full mesh
-                    continue
-                tr, cached, path = bake_transfer(level, settings, root / "transfer", progress)
-                bs.transfers[k] = tr
+            tr, cached, path = bake_transfer(bs.levels[0], settings, root / "transfer", progress)
+            bs.transfers[0] = tr
+            hits[f"transfer:{bs.name}:0"] = cached
+            files[f"transfer:{bs.name}:0"] = path
+            for k, level in enumerate(bs.levels[1:], start=1):
+                if level is bs.levels[0]:
+                    bs.transfers[k] = tr  # the chain fell back to the full mesh
+                else:
+                    bs.transfers[k] = bake_level_transfer(bs.levels[0], tr, level)
+                # derived from level 0's (cached) transfer, recomputed in well under a second
                 hits[f"transfer:{bs.name}:{k}"] = cached
-                files[f"transfer:{bs.name}:{k}"] = path
         timings["transfer"] = time.perf_counter() - t
         bar.update(1)
 

@@ -114,7 +114,7 @@ def _run(args: argparse.Namespace) -> dict:
         args.out_dir,
         spp_per_pass=args.spp_per_pass,
         max_depth=args.max_depth,
-        progress=not args.json,
+        progress=True,  # bars go to stderr: stdout keeps the one JSON object
         variant=args.variant,
         render_settings=settings,
         bake_settings=BakeSettings.draft() if args.quality == "draft" else BakeSettings(),
