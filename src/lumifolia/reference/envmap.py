@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lumifolia.sky import mapping
+from lumifolia import equirect as mapping
 
 
 def mitsuba_grid_directions(width: int, height: int) -> np.ndarray:

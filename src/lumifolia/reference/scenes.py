@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from lumifolia import equirect as mapping
 from lumifolia.errors import LumifoliaError
 from lumifolia.materials import Material, SchlickParams
 from lumifolia.plants.model import MeshPart, PlantModel
 from lumifolia.reference import primitives as P
 from lumifolia.scene.types import Camera, PlacedSpecies, Scene
-from lumifolia.sky import mapping
 from lumifolia.sky.types import SkyLight
 
 NAMES = ("backlit-shrub", "front-tree", "stand", "tiny")
