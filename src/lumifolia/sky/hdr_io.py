@@ -27,6 +27,7 @@ in place), plus what the codec keeps per row; docs/limits.md has the measured pe
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import re
 import tempfile
@@ -37,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from lumifolia.cache import atomic_path
-from lumifolia.errors import InputFileError, LumifoliaError
+from lumifolia.errors import InputFileError, LumifoliaError, describe_os_error
 from lumifolia.limits import check_limit, check_memory
 
 RGBE_MAGIC = (b"#?RADIANCE", b"#?RGBE")
@@ -373,10 +374,16 @@ def write_hdr(path: str | Path, img: np.ndarray, half: bool = False) -> Path:
     path = Path(path)
     try:
         return _write_hdr(path, img, half)
-    except OSError as exc:
-        raise LumifoliaError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    except OSError as exc:  # the cause and errno code, not the temporary file's name
+        cause = describe_os_error(OSError(exc.errno, exc.strerror or str(exc)))
+        raise LumifoliaError(f"{path}: cannot write ({cause})") from None
     except RuntimeError as exc:  # the OpenEXR bindings report I/O failures this way
-        raise LumifoliaError(f"{path}: cannot write OpenEXR ({exc})") from None
+        text = str(exc)
+        for code in (errno.ENOSPC, errno.EROFS, errno.EACCES, errno.EDQUOT):
+            if os.strerror(code) in text:  # the OS's words inside the library's message
+                cause = describe_os_error(OSError(code, os.strerror(code)))
+                raise LumifoliaError(f"{path}: cannot write OpenEXR ({cause})") from None
+        raise LumifoliaError(f"{path}: cannot write OpenEXR ({text})") from None
 
 
 def _write_hdr(path: Path, img: np.ndarray, half: bool) -> Path:
