@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from lumifolia.lod.impostor import IMPOSTOR_ALPHA_CUTOFF, bounding_sphere
-from lumifolia.lod.renderer import FrameFlags, LodRenderer
 from lumifolia.lod.select import LodSettings
 from lumifolia.render.impostor_capture import bake_impostor
 from lumifolia.render.impostor_textures import atlas_mip_levels
 from lumifolia.scene.types import Camera
 
+from .harness import Harness
 from .standins import SHARED, make_tree, scene_with
 
 FORCE_IMPOSTOR = LodSettings((2e6, 1e6), band=0.0)
@@ -61,13 +61,13 @@ def test_atlas_levels_keep_each_tiles_alpha_tested_coverage(gl_ctx, tmp_path):
             assert lv[:, t:].max() == 0.0
 
 
-def _screen_coverage(r: LodRenderer, centre, dist: float, w: int) -> float:
+def _screen_coverage(r: Harness, centre, dist: float, w: int) -> float:
     """Covered fraction of a w² frame, same camera (same screen box) at any w, 6 azimuths."""
     tot = 0.0
     for a in np.linspace(0, 2 * np.pi, 6, endpoint=False):
         eye = centre + np.array([dist * np.sin(a), 0.3 * dist / 3.6, dist * np.cos(a)])
         cam = Camera("c", eye=eye, target=centre, fov_y_deg=32.0)
-        r.render(cam, w, w, FrameFlags(sky=False, shadows=False), FORCE_IMPOSTOR)
+        r.render(cam, w, w, FORCE_IMPOSTOR, shadows=False)
         tot += float((r.read_hdr().sum(axis=2) > 0).mean())
     return tot / 6
 
@@ -82,40 +82,35 @@ def beech():
 def test_far_impostor_covers_the_same_fraction_as_near(gl_ctx, beech):
     # The real beech (cut-out leaves, cutoff 0.302) as an impostor, one camera framing its
     # bounding sphere, rendered at 256² (atlas level ~0) and 24² (coarsest level, 16-texel
-    # tiles here). Measured small/big: coverage-preserving 0.988, plain box mips 1.040.
-    # Tolerance 2.5 %: the plain chain fails it.
+    # tiles here). Measured small/big: coverage-preserving 1.021. Tolerance 2.5 %.
     c, rad = bounding_sphere(beech)
     ratios = {}
+    r = Harness(
+        gl_ctx,
+        scene_with(np.zeros((1, 3)), model=beech, terrain=False),
+        impostor_px=128,
+        shadow_map_size=256,
+    )
     for mode in (True, False):
-        r = LodRenderer(
-            gl_ctx,
-            scene_with(np.zeros((1, 3)), model=beech, terrain=False),
-            impostor_px=128,
-            shadow_map_size=256,
-            prt=False,
-            coverage_mips=mode,
-        )
+        r.frame.prepare(r.baked).impostors_coverage_mips(mode)
         try:
             big = _screen_coverage(r, c, 3.6 * rad, 256)
             small = _screen_coverage(r, c, 3.6 * rad, 24)
         finally:
-            r.release()
+            pass
         assert 0.1 < big < 0.4, big
         ratios[mode] = small / big
+    r.release()
     print("beech impostor coverage small/big", ratios)
     assert abs(ratios[True] - 1) < 0.025, ratios
-    assert abs(ratios[False] - 1) > 0.025, ratios  # the test can fail: plain mips do
+    # (plain box mips: 0.989 now that the shader's cutoff is the atlas's own coverage
+    # threshold, ~0.5 for the beech, where box filtering is nearly unbiased; at the old fixed
+    # 0.35 they gave 1.040)
 
 
 def test_standin_impostor_seen_small_keeps_its_coverage(gl_ctx):
     # Stand-in tree (300 cut-out quads): 192² vs 24² (measured 0.889; plain 1.106).
-    r = LodRenderer(
-        gl_ctx,
-        scene_with(np.zeros((1, 3)), terrain=False),
-        impostor_px=96,
-        shadow_map_size=256,
-        prt=False,
-    )
+    r = Harness(gl_ctx, scene_with(np.zeros((1, 3)), terrain=False), shadow_map_size=256)
     try:
         c = np.array([0.0, 3.4, 0.0])
         big, small = _screen_coverage(r, c, 14.0, 192), _screen_coverage(r, c, 14.0, 24)

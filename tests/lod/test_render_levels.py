@@ -1,4 +1,4 @@
-"""The LOD renderer's levels against physical expectations and each other."""
+"""The renderer's LOD levels against physical expectations and each other."""
 
 from __future__ import annotations
 
@@ -6,19 +6,14 @@ import numpy as np
 import pytest
 
 from lumifolia.lod.impostor import frame_bases, hemi_oct_decode, hemi_oct_encode
-from lumifolia.lod.renderer import FrameFlags, LodRenderer
 from lumifolia.lod.select import LodSettings
 from lumifolia.render.impostor_capture import bake_impostor
 from lumifolia.scene.types import Camera
 
+from .harness import Harness, forced
 from .standins import make_tree, scene_with, sky
 
 W = H = 128
-
-
-def forced(level: int) -> LodSettings:
-    """Settings that put every plant at one level."""
-    return LodSettings([(1e-3, 1e-4), (1e6, 1e-3), (2e6, 1e6)][level], band=0.0)
 
 
 def _cam(d, h=4.0, fov=50.0):
@@ -63,49 +58,46 @@ def test_impostor_bake_covers_the_silhouette_and_is_cached(gl_ctx, tmp_path):
 @pytest.fixture(scope="module")
 def one_tree(gl_ctx):
     clear = sky("rustig_koppie_puresky_1k.hdr")  # a strong sun: direct terms matter
-    r = LodRenderer(
-        gl_ctx,
-        scene_with(np.zeros((1, 3)), skylight=clear, terrain=False),
-        impostor_px=96,
-        shadow_map_size=512,
-        prt=False,
-    )
+    r = Harness(gl_ctx, scene_with(np.zeros((1, 3)), skylight=clear, terrain=False))
     yield r
     r.release()
 
 
-def _plant_mean(r, cam, lod, flags=None):
-    r.render(cam, W, H, flags or FrameFlags(sky=False), lod)
+def _plant_mean(r, cam, lod, **changes):
+    r.render(cam, W, H, lod, **changes)
     img = r.read_hdr()
     mask = img.sum(axis=2) > 0
     return img[mask].mean(axis=0), mask.mean()
 
 
 def test_levels_agree_in_brightness_and_coverage(one_tree):
-    # The same plant at the same distance at each level: mean colour within 25 %, covered
-    # area within 30 % (the impostor is lit with the same sun + SH code as the meshes).
+    # The same plant at the same distance at each level: luminance within 20 %, covered
+    # area within 30 % (every level is shaded by the same forward pass).
     cam = _cam(14.0)
     res = [_plant_mean(one_tree, cam, forced(k)) for k in (0, 1, 2)]
     (c0, a0), (c1, a1), (c2, a2) = res
     lum = np.array([0.2126, 0.7152, 0.0722])
     for c, a in ((c1, a1), (c2, a2)):
-        # Luminance within 20 % (level 0 adds Schlick's white gloss; colour shifts are
-        # largest in blue, the smallest channel, so compare luminance and green/red).
         assert abs(c @ lum / (c0 @ lum) - 1) < 0.2, (c0, c)
         assert abs((c[1] / c[0]) / (c0[1] / c0[0]) - 1) < 0.25, (c0, c)
         assert abs(a / a0 - 1) < 0.3, (a0, a)
     print("level means", c0, c1, c2, "coverage", a0, a1, a2)
 
 
-def test_lod_colours_and_counts(one_tree):
-    st = one_tree.render(
-        _cam(14.0), W, H, FrameFlags(lod_colors=True, sky=False), LodSettings((400.0, 40.0))
-    )
+def test_lod_colours_counts_and_level_image(one_tree):
+    st = one_tree.render(_cam(14.0), W, H, LodSettings((400.0, 40.0)), lod_colors=True)
     assert st.per_level == [0, 1, 0] and st.visible == 1
     img = one_tree.read_hdr()
-    plant = img[img.sum(axis=2) > 0]
+    covered = img.sum(axis=2) > 0
+    plant = img[covered]
     # Level 1 tint is yellow: red ≈ green ≫ blue.
     assert plant[:, 2].mean() < 0.4 * plant[:, 0].mean()
+    # The level image says level 1 exactly where the plant is, background elsewhere.
+    lv = one_tree.level_image()
+    assert lv.shape == (H, W) and set(np.unique(lv)) == {1, 255}
+    assert np.array_equal(lv == 1, covered)
+    st = one_tree.render(_cam(14.0), W, H, forced(2))
+    assert set(np.unique(one_tree.level_image())) == {2, 255}
     # Behind the camera: culled, nothing drawn.
     st = one_tree.render(
         Camera("c", eye=np.array([0.0, 4, 14]), target=np.array([0.0, 4, 30])), W, H
@@ -115,48 +107,35 @@ def test_lod_colours_and_counts(one_tree):
 
 @pytest.mark.parametrize("level", [1, 2])
 def test_translucency_and_shadows_change_the_plant(one_tree, level):
-    sun = one_tree.sun_dir
+    sun = np.asarray(one_tree.scene.sky.sun.direction, np.float64)
     h = np.array([sun[0], 0.0, sun[2]]) / np.hypot(sun[0], sun[2])
     lod = forced(level)
     # Seen against the sun (backlit): translucency adds the light the leaves transmit.
     back = Camera("c", eye=np.array([0.0, 4.0, 0.0]) - 16 * h, target=np.array([0.0, 4.0, 0.0]))
-    full, _ = _plant_mean(one_tree, back, lod, FrameFlags(sky=False))
-    no_tr, _ = _plant_mean(one_tree, back, lod, FrameFlags(sky=False, translucency=False))
+    full, _ = _plant_mean(one_tree, back, lod)
+    no_tr, _ = _plant_mean(one_tree, back, lod, translucency=False)
     assert full.sum() > no_tr.sum() * 1.05
     # Seen from the sun's side: the crown's shadow on itself darkens it.
     front = Camera("c", eye=np.array([0.0, 4.0, 0.0]) + 16 * h, target=np.array([0.0, 4.0, 0.0]))
-    lit, _ = _plant_mean(one_tree, front, lod, FrameFlags(sky=False))
-    no_sh, _ = _plant_mean(one_tree, front, lod, FrameFlags(sky=False, shadows=False))
+    lit, _ = _plant_mean(one_tree, front, lod)
+    no_sh, _ = _plant_mean(one_tree, front, lod, shadows=False)
     assert no_sh.sum() > lit.sum() * 1.05
 
 
-def test_level0_uses_prt_self_occlusion(gl_ctx, one_tree):
-    # Level 0 with the renderer's PRT (transfer stage, draft samples) vs unshadowed SH
-    # irradiance: leaves inside a crown see less sky, so the plant is darker — but not black.
-    from lumifolia.render.settings import RenderSettings
-
-    # Under the partly cloudy sky (weak sun) indirect light dominates.
-    sc = scene_with(np.zeros((1, 3)), terrain=False)
-    r = LodRenderer(
-        gl_ctx,
-        sc,
-        impostor_px=64,
-        shadow_map_size=512,
-        prt=True,
-        prt_settings=RenderSettings.draft(prt_samples=64),
-    )
-    plain = LodRenderer(gl_ctx, sc, impostor_px=64, shadow_map_size=512, prt=False)
+@pytest.mark.parametrize("level", [0, 1, 2])
+def test_every_level_uses_prt_self_occlusion(gl_ctx, level):
+    # With the baked PRT (draft samples) vs unshadowed SH irradiance: leaves inside a crown
+    # see less sky, so the plant is darker, but not black, at every level (level 1 has
+    # its own transfer, the impostor the transfer per texel).
+    sc = scene_with(np.zeros((1, 3)), terrain=False)  # partly cloudy: indirect dominates
+    r = Harness(gl_ctx, sc, prt=True, impostor_px=64)
     try:
-        assert r.species[0].prt is not None
         cam = _cam(14.0)
-        with_prt, _ = _plant_mean(r, cam, forced(0))
-        without, _ = _plant_mean(plain, cam, forced(0))
+        with_prt, _ = _plant_mean(r, cam, forced(level))
+        without, _ = _plant_mean(r, cam, forced(level), prt=False)
         lum = np.array([0.2126, 0.7152, 0.0722])
         ratio = (with_prt @ lum) / (without @ lum)
+        print("level", level, "PRT / unshadowed", ratio)
         assert 0.4 < ratio < 0.95, ratio
-        # The PRT toggle (viewer key 2) falls back to unshadowed SH irradiance (= no PRT).
-        off, _ = _plant_mean(r, cam, forced(0), FrameFlags(sky=False, prt=False))
-        np.testing.assert_allclose(off, without, rtol=1e-4)
     finally:
         r.release()
-        plain.release()

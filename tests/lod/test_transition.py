@@ -21,10 +21,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lumifolia.lod.renderer import FrameFlags, LodRenderer
 from lumifolia.lod.select import LodSettings
 from lumifolia.scene.types import Camera
 
+from .harness import Harness
 from .standins import scene_with
 
 W = H = 160
@@ -37,7 +37,7 @@ def _walk(renderer, distances, lod):
         cam = Camera(
             "c", eye=np.array([0.0, 4.0, d]), target=np.array([0.0, 4.0, 0.0]), fov_y_deg=FOV
         )
-        st = renderer.render(cam, W, H, FrameFlags(sky=False), lod)
+        st = renderer.render(cam, W, H, lod)
         frames.append((renderer.read_hdr(), st.per_level))
     return frames
 
@@ -58,13 +58,13 @@ def _steps(frames):
 @pytest.fixture(scope="module")
 def renderer(gl_ctx):
     sc = scene_with(np.zeros((1, 3)), terrain=False)
-    r = LodRenderer(gl_ctx, sc, impostor_grid=8, impostor_px=96, shadow_map_size=512, prt=False)
+    r = Harness(gl_ctx, sc, impostor_grid=8, impostor_px=96, shadow_map_size=512)
     yield r
     r.release()
 
 
 def test_crossing_the_impostor_boundary_does_not_pop(renderer):
-    radius = float(renderer.radii[0])
+    radius = float(renderer.gpu.bounds.radii[0])
     t = 60.0  # threshold between level 1 and the impostor, pixels
     d_mid = radius * H / (t * np.tan(np.radians(FOV) / 2))  # distance where size = t
     step = 1.005  # the camera backs off 0.5 % per frame
@@ -73,16 +73,25 @@ def test_crossing_the_impostor_boundary_does_not_pop(renderer):
     fade = _steps(_walk(renderer, distances, LodSettings((400.0, t), band=0.25)))
     hard_frames = _walk(renderer, near, LodSettings((400.0, t), band=0.0))
     hard = _steps(hard_frames)
-    mesh = _steps(_walk(renderer, near, LodSettings((1e5, 1e-3), band=0.0)))
-    imp = _steps(_walk(renderer, near, LodSettings((2e5, 1e5), band=0.0)))
-    motion = max(mesh.max(), imp.max())
+    # the same walk with the level frozen: what the motion alone changes, step by step
+    # (level 1's own steps reach 0.07 where a cut-out's alpha mip or a shadow texel flips)
+    mesh = _steps(_walk(renderer, distances, LodSettings((1e5, 1e-3), band=0.0)))
+    imp = _steps(_walk(renderer, distances, LodSettings((2e5, 1e5), band=0.0)))
+    frozen = np.maximum(mesh, imp)
+    motion = frozen.max()
     # The hard switch really switches (level 1 → 2 between two frames) and pops.
     levels = [int(np.argmax(f[1])) for f in hard_frames]
     k = levels.index(2) - 1
     pop = hard[k]
+    motion_near = np.maximum(mesh, imp)[42:62].max()  # the frozen walks over `near`
     print(f"motion {motion:.4f}  pop {pop:.4f}  fade max {fade.max():.4f}")
-    assert pop > 2.5 * motion, "levels differ too little for this test to mean anything"
+    assert pop > 2.5 * motion_near, "levels differ too little for this test to mean anything"
     assert fade.max() <= 2.0 * motion, f"cross-fade step {fade.max():.4f} vs motion {motion:.4f}"
+    # what the cross-fade adds to the worst motion-only step at the same camera positions:
+    # within the LodRenderer's worst step before the renderers merged (0.064)
+    excess = fade - frozen
+    print(f"worst step added by the cross-fade {excess.max():.4f}")
+    assert excess.max() <= 0.064
     # Both levels are really drawn inside the band (the dither pairs them).
     mids = _walk(renderer, [d_mid], LodSettings((400.0, t), band=0.25))
     assert mids[0][1][1] == 1 and mids[0][1][2] == 1

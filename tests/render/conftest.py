@@ -5,7 +5,6 @@ from __future__ import annotations
 import pytest
 
 from lumifolia.render.context import shared_context
-from lumifolia.render.frame import FrameRenderer
 
 
 @pytest.fixture(scope="session")
@@ -15,7 +14,9 @@ def gl_ctx():
 
 @pytest.fixture(scope="session")
 def renderer(gl_ctx):
-    r = FrameRenderer(gl_ctx)
+    from baking import SceneRenderer
+
+    r = SceneRenderer(gl_ctx)
     yield r
     r.release()
 

@@ -106,8 +106,10 @@ def _shadowed_fraction(renderer, repeats: int) -> float:
     sun = make_sun((0, 1, 1), irradiance=(3.0, 3.0, 3.0))
     cam = look_camera((0, 6.0, -1.6), (0, 0, -1.0), fov=12)
     scene = single_model_scene(model, constant_sky((0, 0, 0), sun=sun), cam, ground_half=6.0)
-    settings = RenderSettings(msaa=1, sky=False, terrain_prt=False, shadow_map_size=512)
-    hdr = renderer.render(scene, cam, 96, 96, settings, {model.name: unoccluded_transfer(model)})
+    settings = RenderSettings(msaa=1, sky=False, shadow_map_size=512)
+    hdr = renderer.render(
+        scene, cam, 96, 96, settings, {model.name: unoccluded_transfer(model)}, terrain_prt=False
+    )
     pts = [(-0.25, 0, -0.75), (0.25, 0, -1.25)]  # whole tiles inside the shadow footprint
     (r0, c0), (r1, c1) = project(cam, 96, 96, pts)
     (r0, r1), (c0, c1) = sorted((r0, r1)), sorted((c0, c1))

@@ -98,8 +98,9 @@ def _reference_render(renderer, small_tree):
         stage.cameras["auto"],
         160,
         120,
-        RenderSettings(msaa=2, shadow_map_size=1024, terrain_prt=False),
+        RenderSettings(msaa=2, shadow_map_size=1024),
         {model.name: transfer},
+        terrain_prt=False,
     )
     return hdr
 

@@ -25,11 +25,11 @@ GROUND_RHO = 0.3
 SUN_DIR = np.array([0.0, np.sin(np.radians(55)), -np.cos(np.radians(55))])  # north, 55° up
 
 
-def _ground_values(renderer, model, transfers, points, settings):
+def _ground_values(renderer, model, transfers, points, settings, terrain_prt=False):
     sky = constant_sky((SKY_L,) * 3, sun=make_sun(SUN_DIR, (E_SUN,) * 3))
     cam = look_camera((0.0, 9.0, 7.0), (0.0, 0.0, 0.5), fov=45)
     scene = single_model_scene(model, sky, cam, ground_half=12.0, ground_albedo=(GROUND_RHO,) * 3)
-    hdr = renderer.render(scene, cam, W, H, settings, transfers)
+    hdr = renderer.render(scene, cam, W, H, settings, transfers, terrain_prt=terrain_prt)
     px = project(cam, W, H, points)
     vals = np.array([hdr[r - 1 : r + 2, c - 1 : c + 2].mean(axis=(0, 1)) for r, c in px])
     return vals, hdr
@@ -50,7 +50,7 @@ def test_ground_under_opaque_canopy_matches_predicted_ratio(renderer):
     )
     shift = 2.0 / np.tan(np.radians(55))
     points = [(0.0, 0.0, shift), (3.5, 0.0, 3.0)]  # shadow centre (south), open ground
-    unocc = RenderSettings(msaa=1, sky=False, terrain_prt=False)
+    unocc = RenderSettings(msaa=1, sky=False)
     vals, _ = _ground_values(renderer, model, {model.name: None}, points, unocc)
     open_pred, shadow_pred = _predicted()
     np.testing.assert_allclose(vals[1], open_pred, rtol=0.01)
@@ -83,7 +83,8 @@ def test_terrain_prt_darkens_ground_under_roof(renderer):
         model,
         {model.name: None},
         points,
-        RenderSettings(msaa=1, sky=False, terrain_prt=True),
+        RenderSettings(msaa=1, sky=False),
+        terrain_prt=True,
     )
     assert 0.5 * shadow_pred < occ[0].mean() < 0.97 * shadow_pred
     np.testing.assert_allclose(occ[1], open_pred, rtol=0.02)
@@ -106,7 +107,7 @@ def test_ground_under_a_tree_is_darker_by_about_the_predicted_ratio(renderer, sm
         model,
         {model.name: transfer},
         np.vstack([shadow_pts, open_pts]),
-        RenderSettings(msaa=1, sky=False, terrain_prt=False),
+        RenderSettings(msaa=1, sky=False),
     )
     open_pred, shadow_pred = _predicted()
     lum = vals.mean(axis=1)

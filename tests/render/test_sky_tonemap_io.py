@@ -112,12 +112,14 @@ def test_gpu_tonemap_pass_matches_numpy(gl_ctx):
 
 def test_auto_exposure_maps_log_average_to_key():
     hdr = np.full((8, 8, 3), 7.0, np.float32)
-    ldr = tonemap(hdr)  # automatic: 0.18 / 7 scale → x = 0.18
+    ldr = tonemap(hdr, display="aces")  # automatic: 0.18 / 7 scale → x = 0.18
     np.testing.assert_allclose(
         ldr[0, 0], np.repeat(srgb_encode(aces_narkowicz(np.array([0.18]))), 3), atol=1e-4
     )
     assert np.allclose(
-        tonemap(hdr, ev=np.log2(7.0)), srgb_encode(aces_narkowicz(np.array([1.0]))), atol=1e-5
+        tonemap(hdr, ev=np.log2(7.0), display="aces"),
+        srgb_encode(aces_narkowicz(np.array([1.0]))),
+        atol=1e-5,
     )
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lumifolia.render.settings import RenderSettings
 from lumifolia.scene.types import Camera, Terrain
 from lumifolia.viewer.camera import StrollerCamera
 from lumifolia.viewer.state import KEYMAP, ViewerState, help_lines
@@ -78,15 +79,19 @@ def test_mouse_look_clamps_pitch():
 
 def test_keys_toggle_state_and_flags():
     st, cam = ViewerState(), StrollerCamera()
-    assert st.render_flags["prt"] and st.render_flags["schlick"]
+    base = RenderSettings()
+    s = st.render_settings(base)
+    assert s.mode == "full" and s.prt and s.shadows
     st.press("b")
-    assert not st.render_flags["prt"] and not st.render_flags["translucency"]
-    assert st.render_flags["shadows"]
+    assert st.render_settings(base).mode == "baseline" and st.render_settings(base).shadows
     st.press("B")
     st.press("1")
-    assert not st.render_flags["shadows"]
+    assert not st.render_settings(base).shadows
     st.press("L")
-    assert st.lod_colors
+    assert st.lod_colors and st.render_settings(base).lod_colors
+    st.press("RIGHT_BRACKET")
+    assert st.render_settings(base).lod.quality == pytest.approx(1.5 * base.lod.quality)
+    st.press("LEFT_BRACKET")
     st.press("F", cam)
     assert cam.fly
     sp = cam.speed

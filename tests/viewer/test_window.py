@@ -22,8 +22,13 @@ DRIVER = Path(__file__).with_name("window_driver.py")
 
 def test_viewer_opens_renders_reacts_to_keys_and_writes_screenshots(x_display, tmp_path):
     env = dict(os.environ, DISPLAY=x_display)
-    proc = subprocess.run([sys.executable, str(DRIVER), str(tmp_path)], env=env,
-                          capture_output=True, text=True, timeout=240)
+    proc = subprocess.run(
+        [sys.executable, str(DRIVER), str(tmp_path)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     r = json.loads(proc.stdout.strip().splitlines()[-1])
     assert set(r["errors"]) == {"GL_NO_ERROR"}

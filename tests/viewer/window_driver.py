@@ -16,6 +16,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from lod.standins import scene_with  # noqa: E402
+from lumifolia.baked import BakeSettings  # noqa: E402
 from lumifolia.viewer.app import ViewerApp  # noqa: E402
 
 
@@ -28,13 +29,22 @@ def main(out_dir: Path) -> dict:
     pos = np.zeros((40, 3))
     pos[:, 0], pos[:, 2] = rng.uniform(-60, 60, 40), rng.uniform(-80, 5, 40)
     pos[0] = (0.0, 0.0, 0.0)
-    app = ViewerApp(scene_with(pos), width=320, height=240, out_dir=out_dir, prt=False)
+    # the bake runs on the window's context: no PRT (fast), small impostors, own cache
+    settings = BakeSettings(prt_samples=0, local_env=False, impostor_grid=4, impostor_px=32)
+    app = ViewerApp(
+        scene_with(pos),
+        width=320,
+        height=240,
+        out_dir=out_dir,
+        bake_settings=settings,
+        cache_dir=out_dir / "cache",
+    )
     r: dict = {"errors": [app.ctx.error]}
     try:
         r["start_y"] = float(app.camera.position[1])
         for _ in range(3):
             st = app.step(1 / 30)
-        r.update(total=st.total, visible=st.visible, drawn=sum(st.per_level))
+        r.update(total=st.instances, visible=st.visible, drawn=sum(st.per_level))
         r["errors"].append(app.ctx.error)
         base = _ldr(app)
         r["base_std"] = float(base.std())

@@ -10,13 +10,10 @@ from lumifolia.plants.model import PlantModel
 def mesh_levels(model: PlantModel) -> list[PlantModel]:
     """[level 0, level 1] meshes: the model and ``lumifolia.plants.simplify(model, 1)``.
 
-    Falls back to the full mesh for level 1 (with level 1's cheaper shading) when the
-    plants stage offers no ``simplify`` or it fails on this model.
+    Falls back to the full mesh for level 1 when simplify fails on this model.
     """
-    try:
-        from lumifolia.plants import simplify  # type: ignore[attr-defined]
-    except ImportError:
-        return [model, model]
+    from lumifolia.plants import simplify
+
     try:
         simple = simplify(model, 1)
     except Exception as exc:  # noqa: BLE001 - another stage's bug must not stop the viewer

@@ -7,9 +7,7 @@ import numpy as np
 from lumifolia.scene.types import Camera, Scene
 
 
-def look_at(
-    eye: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 1.0, 0.0)
-) -> np.ndarray:
+def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 1.0, 0.0)) -> np.ndarray:
     """view_from_world (4×4): camera at ``eye`` looking at ``target``, -z forward."""
     eye = np.asarray(eye, np.float64)
     f = np.asarray(target, np.float64) - eye

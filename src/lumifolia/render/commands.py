@@ -86,68 +86,41 @@ def _scene(args: argparse.Namespace):
         if args.sky and not Path(args.sky).exists():
             raise LumifoliaError(f"{args.sky}: sky file not found")
         return default_stage(sky=args.sky, plant=args.plant)
-    try:
-        from lumifolia.scene import default_scene  # the meadow, once the scene stage ships it
-    except ImportError:
-        return default_stage()
+    from lumifolia.scene import default_scene
+
     return default_scene()
 
 
-def _local_environments(scene, order: int) -> None:
-    """Fill scene.env_sh through lumifolia.envlight (cached) for scenes with several instances."""
-    if scene.n_instances < 2:
-        return  # one plant on open ground: the sky is its environment
-    try:
-        from lumifolia.envlight import prepare_scene_lighting
-    except ImportError:
-        return
-    prepare_scene_lighting(scene, order=order, progress=True)
+def bake_settings(args: argparse.Namespace, mode: str):
+    """What ``render``/``view``/``bench`` bake before drawing: the baseline needs no PRT nor
+    local environments (ambient + Lambert + Blinn-Phong); --no-prt skips the PRT."""
+    from lumifolia.baked import BakeSettings
 
-
-LOD_INSTANCES = 256  # above this, full-detail drawing of every instance is hopeless on llvmpipe
-
-
-def _render_large(scene, camera, args, settings):
-    """Big scenes in full mode go through lumifolia.lod's LodRenderer (culling, LOD, impostors)."""
-    if scene.n_instances <= LOD_INSTANCES or settings.mode != "full":
-        return None
-    try:
-        from lumifolia.lod.renderer import FrameFlags, LodRenderer
-    except ImportError:
-        return None
-    import numpy as np
-
-    from lumifolia.render.context import shared_context
-
-    ctx = shared_context()
-    lr = LodRenderer(ctx, scene, progress=True, prt=settings.prt)
-    flags = FrameFlags(
-        shadows=settings.shadows,
-        prt=settings.prt,
-        translucency=settings.translucency,
-        normal_maps=settings.normal_maps,
-        sky=settings.sky,
-    )
-    lr.target(args.width, args.height)
-    stats = lr.render(camera, args.width, args.height, flags)
-    tex = lr.hdr_texture
-    data = np.frombuffer(tex.read(), np.float32).reshape(args.height, args.width, 4)
-    return np.ascontiguousarray(data[::-1, :, :3]), int(getattr(stats, "triangles", 0) or 0)
+    changes: dict = {}
+    if mode != "full" or getattr(args, "no_prt", False):
+        changes.update(prt_samples=0, terrain_prt=False)
+    if mode != "full" or getattr(args, "no_local_env", False):
+        changes["local_env"] = False
+    quality = getattr(args, "quality", "final")
+    return BakeSettings.draft(**changes) if quality == "draft" else BakeSettings(**changes)
 
 
 def run(args: argparse.Namespace) -> dict:
+    from lumifolia.bake import bake
     from lumifolia.render.camera import auto_camera
     from lumifolia.render.frame import default_renderer
     from lumifolia.render.image_io import save_image
     from lumifolia.render.settings import RenderSettings
     from lumifolia.render.tonemap import exposure_scale
-    from lumifolia.render.transfers import transfers_for
 
     out = Path(args.out)
     if out.suffix.lower() not in (".png", ".exr"):
         raise LumifoliaError(f"{out}: --out must end in .png or .exr")
     if args.width < 1 or args.height < 1 or args.width > 16384 or args.height > 16384:
         raise LumifoliaError(f"--width/--height must be 1..16384, got {args.width}×{args.height}")
+    from lumifolia.limits import check_limit
+
+    check_limit("render_pixels", args.width * args.height, "lumifolia render", "--width/--height")
     base = RenderSettings.draft if args.quality == "draft" else RenderSettings
     settings = base(
         mode=args.mode,
@@ -169,18 +142,11 @@ def run(args: argparse.Namespace) -> dict:
         camera = scene.cameras[args.camera]
     else:
         camera = next(iter(scene.cameras.values())) if scene.cameras else auto_camera(scene)
-    if not args.no_local_env and scene.env_sh is None and settings.mode == "full" and settings.prt:
-        _local_environments(scene, settings.sh_order)
-    large = _render_large(scene, camera, args, settings)
-    if large is not None:
-        hdr, triangles = large
-        used = "lod"
-    else:
-        transfers = transfers_for(scene, settings, progress=True)
-        renderer = default_renderer()
-        hdr = renderer.render(scene, camera, args.width, args.height, settings, transfers)
-        triangles = renderer.stats.triangles if renderer.stats else 0
-        used = "direct"
+    baked = bake(scene, bake_settings(args, settings.mode), progress=True)
+    t_bake = time.perf_counter() - t0
+    renderer = default_renderer()
+    hdr = renderer.render(baked, camera, args.width, args.height, settings)
+    stats = renderer.stats
     save_image(out, hdr, exposure=exposure_scale(hdr, settings.ev, settings.key_value))
     return {
         "out": str(out),
@@ -188,9 +154,11 @@ def run(args: argparse.Namespace) -> dict:
         "height": args.height,
         "mode": args.mode,
         "seconds": round(time.perf_counter() - t0, 3),
-        "triangles": int(triangles),
+        "bake_seconds": round(t_bake, 3),
+        "triangles": int(stats.triangles),
         "instances": scene.n_instances,
-        "renderer": used,
+        "per_level": stats.per_level,
+        "renderer": renderer.name,
         "camera": camera.name,
         "scene": scene.name,
     }

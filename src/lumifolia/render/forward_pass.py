@@ -1,4 +1,10 @@
-"""Main (forward) pass: plants (instanced, one draw call per part) and terrain → HDR target."""
+"""The forward pass (and the depth-only draws of the shadow and depth passes).
+
+Every draw goes through one shader family, ``forward.vert``/``forward.frag``, compiled per
+SH order and variant: plant meshes at any LOD level, TERRAIN, IMPOSTOR; DEPTH_ONLY for
+the shadow cascades and the depth mode. A draw is one LOD plan batch (species × level):
+its instances are streamed per frame as (transform, index, fade, side, level) records.
+"""
 
 from __future__ import annotations
 
@@ -7,20 +13,35 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
+from lumifolia.lod.impostor import TRANSFER_ORDER
+from lumifolia.lod.plan import Batch
 from lumifolia.render.cascades import Cascade
-from lumifolia.render.scene_gpu import SceneGPU
+from lumifolia.render.scene_gpu import SceneGPU, SpeciesGPU, impostor_vao, part_vao
 from lumifolia.render.settings import RenderSettings
 from lumifolia.render.shader_units import (
     UNIT_COLOR,
     UNIT_ENV,
+    UNIT_IMP_ALBEDO,
+    UNIT_IMP_NORMAL,
+    UNIT_IMP_TRANSFER,
+    UNIT_IMP_TRANSMIT,
     UNIT_NORMAL,
     UNIT_SHADOW,
     UNIT_TRANSFER,
 )
-from lumifolia.render.shaderlib import build_program, set_uniform
-from lumifolia.render.shadow_pass import mat_bytes
+from lumifolia.render.shaderlib import build_program, set_uniform, set_uniform_bytes
 
 GL_SAMPLE_ALPHA_TO_COVERAGE = 0x809E
+# Impostor shadow casters are pushed back along the sun by this many atlas texels: their
+# depth is reconstructed from the coarse baked depth and blended views, and gl_FragDepth
+# skips the polygon offset. Measured on the stand-in tree (level-2 / level-0 luminance
+# with shadows, total over the covered pixels): 8 → 0.98, 10 → 1.04, 12 → 1.10, 16 → 1.22.
+IMPOSTOR_SHADOW_BIAS_TEXELS = 8.0
+
+
+def mat_bytes(m: np.ndarray) -> bytes:
+    """A 4×4 numpy matrix (column vectors) as GLSL mat4 bytes (column-major)."""
+    return np.asarray(m, np.float32).T.tobytes()
 
 
 @dataclass
@@ -35,21 +56,183 @@ class FrameLights:
     ambient_irradiance: np.ndarray
 
 
-class ForwardPass:
-    """Shades plants and terrain; programs are compiled per SH order (SH_N = n²) and kind."""
+class Programs:
+    """forward.* compiled per (SH order, variant, depth only), on first use."""
 
     def __init__(self, ctx: moderngl.Context):
         self.ctx = ctx
-        self._progs: dict[tuple[int, bool], moderngl.Program] = {}
+        self._progs: dict[tuple, moderngl.Program] = {}
 
-    def program(self, order: int, terrain: bool) -> moderngl.Program:
-        key = (order, terrain)
+    def get(self, order: int, variant: str, depth_only: bool = False) -> moderngl.Program:
+        key = (order, variant, depth_only)
         if key not in self._progs:
-            defines: dict[str, object] = {"SH_N": order * order}
-            if terrain:
+            n2 = order * order
+            defines: dict[str, object] = {"SH_N": n2}
+            if variant == "terrain":
                 defines["TERRAIN"] = True
+            elif variant == "impostor":
+                t2 = TRANSFER_ORDER * TRANSFER_ORDER
+                defines.update(
+                    IMPOSTOR=True,
+                    IMP_STRIDE=t2,
+                    IMP_TN=min(t2, n2),
+                    IMP_LAYERS=t2,  # 4 kinds·sides × t2 floats, 4 a layer
+                )
+            if depth_only:
+                defines["DEPTH_ONLY"] = True
             self._progs[key] = build_program(self.ctx, "forward.vert", "forward.frag", defines)
         return self._progs[key]
+
+    def all(self) -> list[moderngl.Program]:
+        return list(self._progs.values())
+
+
+def _material(prog: moderngl.Program, part, white: moderngl.Texture) -> None:
+    m = part.material
+    (part.color_tex or white).use(UNIT_COLOR)
+    (part.normal_tex or white).use(UNIT_NORMAL)
+    set_uniform(prog, "u_has_color_tex", part.color_tex is not None)
+    set_uniform(prog, "u_has_normal_tex", part.normal_tex is not None)
+    set_uniform(prog, "u_alpha_test", part.alpha_test)
+    set_uniform(prog, "u_alpha_cutoff", float(m.alpha_cutoff))
+    set_uniform(prog, "u_base_color", tuple(float(x) for x in np.asarray(m.base_color)[:3]))
+    set_uniform(prog, "u_lambert", False)
+    set_uniform(prog, "u_transmittance", tuple(float(x) for x in m.transmittance[:3]))
+    set_uniform(prog, "u_roughness", float(m.schlick.roughness))
+    set_uniform(prog, "u_isotropy", float(m.schlick.isotropy))
+    set_uniform(prog, "u_f0", float(m.schlick.f0))
+
+
+def _impostor_uniforms(prog: moderngl.Program, s: SpeciesGPU, prt: bool) -> None:
+    imp = s.impostor
+    a = imp.atlas
+    set_uniform(prog, "u_imp_center", tuple(map(float, s.center)))
+    set_uniform(prog, "u_imp_radius", float(s.radius))
+    set_uniform(prog, "u_grid", int(a.grid))
+    set_uniform_bytes(prog, "u_frame_dir", imp.frames[0])
+    set_uniform_bytes(prog, "u_frame_right", imp.frames[1])
+    set_uniform_bytes(prog, "u_frame_up", imp.frames[2])
+    set_uniform(prog, "u_imp_cutoff", float(imp.cutoff))
+    texel = 2.0 * s.radius / a.frame_px  # object frame
+    set_uniform(prog, "u_imp_depth_bias", IMPOSTOR_SHADOW_BIAS_TEXELS * texel)
+    for unit, name, tex in zip(
+        (UNIT_IMP_ALBEDO, UNIT_IMP_NORMAL, UNIT_IMP_TRANSMIT),
+        ("u_imp_albedo", "u_imp_normal", "u_imp_transmit"),
+        imp.textures,
+        strict=True,
+    ):
+        tex.use(unit)
+        set_uniform(prog, name, unit)
+    imp.transfer_for(prt).use(UNIT_IMP_TRANSFER)
+    set_uniform(prog, "u_imp_transfer", UNIT_IMP_TRANSFER)
+    m = imp.material
+    set_uniform(prog, "u_alpha_test", False)
+    set_uniform(prog, "u_has_color_tex", False)
+    set_uniform(prog, "u_has_normal_tex", False)
+    set_uniform(prog, "u_lambert", False)
+    set_uniform(prog, "u_roughness", float(m.schlick.roughness))
+    set_uniform(prog, "u_isotropy", 1.0)  # no tangent frame in the atlas
+    set_uniform(prog, "u_f0", float(m.schlick.f0))
+
+
+def draw_batches(
+    ctx: moderngl.Context,
+    programs: Programs,
+    gpu: SceneGPU,
+    batches: list[Batch],
+    white: moderngl.Texture,
+    *,
+    depth_only: bool,
+    prt: bool = True,
+    setup=None,
+    stream_kind: str = "camera",
+) -> int:
+    """Draw the batches (stream their instances, one instanced draw per part); returns the
+    triangles drawn. ``setup(prog)`` sets the pass's per-frame uniforms on first use."""
+    ready: set[int] = set()
+    tris = 0
+
+    def use(prog: moderngl.Program) -> moderngl.Program:
+        if id(prog) not in ready:
+            if setup is not None:
+                setup(prog)
+            ready.add(id(prog))
+        return prog
+
+    for b in batches:
+        s = gpu.species[b.species]
+        stream = s.stream(ctx, stream_kind, b.level)
+        stream.write(s.instance_data(b.indices, b.fade, b.side, b.level))
+        s.env.use(UNIT_ENV)
+        if b.level < len(s.levels):
+            mg = s.levels[b.level]
+            prog = use(programs.get(mg.order, "mesh", depth_only))
+            (mg.transfer_tex if prt else mg.fallback_transfer_tex()).use(UNIT_TRANSFER)
+            for part in mg.parts:
+                if depth_only:
+                    (part.color_tex or white).use(UNIT_COLOR)
+                    set_uniform(prog, "u_alpha_test", part.alpha_test)
+                    set_uniform(prog, "u_alpha_cutoff", float(part.material.alpha_cutoff))
+                    set_uniform(prog, "u_has_color_tex", part.color_tex is not None)
+                    ctx.disable(moderngl.CULL_FACE)  # two-sided leaves cast from both sides
+                else:
+                    _material(prog, part, white)
+                    if part.two_sided:
+                        ctx.disable(moderngl.CULL_FACE)
+                    else:
+                        ctx.enable(moderngl.CULL_FACE)
+                        ctx.cull_face = "back"
+                set_uniform(prog, "u_vertex_offset", part.vertex_offset)
+                part_vao(ctx, prog, part.vbo, part.ibo, stream, False).render(
+                    moderngl.TRIANGLES, instances=b.count
+                )
+                tris += part.n_triangles * b.count
+        elif s.impostor is not None:
+            prog = use(programs.get(gpu.order, "impostor", depth_only))
+            _impostor_uniforms(prog, s, prt)
+            ctx.disable(moderngl.CULL_FACE)
+            impostor_vao(ctx, prog, s.impostor.corners, stream).render(
+                moderngl.TRIANGLE_STRIP, instances=b.count
+            )
+            tris += 2 * b.count
+    ctx.disable(moderngl.CULL_FACE)
+    return tris
+
+
+def draw_terrain(
+    ctx, programs: Programs, gpu: SceneGPU, white, *, depth_only: bool, prt: bool, setup
+) -> int:
+    t = gpu.terrain
+    if t is None:
+        return 0
+    prog = programs.get(t.order, "terrain", depth_only)
+    if setup is not None:
+        setup(prog)
+    (t.transfer_tex if prt else t.fallback_tex).use(UNIT_TRANSFER)
+    gpu.terrain_env.use(UNIT_ENV)
+    (t.color_tex or white).use(UNIT_COLOR)
+    white.use(UNIT_NORMAL)
+    set_uniform(prog, "u_has_color_tex", t.color_tex is not None)
+    set_uniform(prog, "u_has_normal_tex", False)
+    set_uniform(prog, "u_alpha_test", False)
+    set_uniform(prog, "u_base_color", (1.0, 1.0, 1.0))
+    set_uniform(prog, "u_lambert", True)
+    set_uniform(prog, "u_transmittance", (0.0, 0.0, 0.0))
+    set_uniform(prog, "u_roughness", 1.0)
+    set_uniform(prog, "u_isotropy", 1.0)
+    set_uniform(prog, "u_f0", 0.0)
+    set_uniform(prog, "u_vertex_offset", 0)
+    ctx.disable(moderngl.CULL_FACE)
+    part_vao(ctx, prog, t.vbo, t.ibo, gpu.terrain_stream, True).render(moderngl.TRIANGLES)
+    return t.n_triangles
+
+
+class ForwardPass:
+    """Shades the plan's camera batches and the terrain into the HDR target."""
+
+    def __init__(self, ctx: moderngl.Context, programs: Programs):
+        self.ctx = ctx
+        self.programs = programs
 
     def _frame_uniforms(
         self,
@@ -59,10 +242,10 @@ class ForwardPass:
         atlas_size: int,
         settings: RenderSettings,
     ) -> None:
-        prog["u_view_proj"].write(mat_bytes(lights.view_proj))
-        if "u_view" in prog:
-            prog["u_view"].write(mat_bytes(lights.view))
+        set_uniform_bytes(prog, "u_view_proj", mat_bytes(lights.view_proj))
+        set_uniform_bytes(prog, "u_view", mat_bytes(lights.view))
         set_uniform(prog, "u_eye", tuple(map(float, lights.eye)))
+        set_uniform(prog, "u_ortho", 0)
         set_uniform(prog, "u_sun_dir", tuple(map(float, lights.sun_dir)))
         set_uniform(prog, "u_sun_irradiance", tuple(map(float, lights.sun_irradiance)))
         set_uniform(prog, "u_ambient_irradiance", tuple(map(float, lights.ambient_irradiance)))
@@ -72,6 +255,7 @@ class ForwardPass:
         set_uniform(prog, "u_use_translucency", full and settings.translucency)
         set_uniform(prog, "u_use_normal_maps", full and settings.normal_maps)
         set_uniform(prog, "u_use_indirect", full)
+        set_uniform(prog, "u_lod_colors", settings.lod_colors)
         set_uniform(prog, "u_phong_exponent", float(settings.phong_exponent))
         set_uniform(prog, "u_alpha_to_coverage", settings.msaa > 1)
         set_uniform(prog, "u_color_tex", UNIT_COLOR)
@@ -79,7 +263,6 @@ class ForwardPass:
         set_uniform(prog, "u_transfer", UNIT_TRANSFER)
         set_uniform(prog, "u_env", UNIT_ENV)
         set_uniform(prog, "u_shadow_atlas", UNIT_SHADOW)
-        set_uniform(prog, "u_instance_base", 0)
         n = len(cascades)
         set_uniform(prog, "u_cascade_count", max(n, 1))
         if n:
@@ -92,94 +275,46 @@ class ForwardPass:
                 splits[i] = c.split_far
                 texel[i] = c.texel_world
                 rects[i] = c.tile
-            for name, arr in (
-                ("u_cascade_matrix", mats),
-                ("u_cascade_splits", splits),
-                ("u_cascade_texel", texel),
-                ("u_tile_rect", rects),
-            ):
-                if name in prog:
-                    prog[name].write(arr.tobytes())
+            set_uniform_bytes(prog, "u_cascade_matrix", mats.tobytes())
+            set_uniform_bytes(prog, "u_cascade_splits", splits.tobytes())
+            set_uniform_bytes(prog, "u_cascade_texel", texel.tobytes())
+            set_uniform_bytes(prog, "u_tile_rect", rects.tobytes())
             set_uniform(prog, "u_atlas_texel", (1.0 / atlas_size, 1.0 / atlas_size))
             set_uniform(prog, "u_normal_offset", float(settings.normal_offset_texels))
 
     def render(
         self,
         gpu: SceneGPU,
+        batches: list[Batch],
         lights: FrameLights,
         cascades: list[Cascade],
         atlas: moderngl.Texture | None,
         settings: RenderSettings,
         white: moderngl.Texture,
-    ) -> None:
+    ) -> int:
         ctx = self.ctx
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "<"
         atlas_size = atlas.size[0] if atlas is not None else 1
         if atlas is not None:
             atlas.use(UNIT_SHADOW)
+
+        def setup(prog):
+            self._frame_uniforms(prog, lights, cascades, atlas_size, settings)
+
+        prt = settings.prt
         a2c = settings.msaa > 1
         if a2c:
             ctx.enable_direct(GL_SAMPLE_ALPHA_TO_COVERAGE)
         try:
-            done: set[int] = set()
-            for s in gpu.species:
-                prog = self.program(s.model.order, terrain=False)
-                if id(prog) not in done:
-                    self._frame_uniforms(prog, lights, cascades, atlas_size, settings)
-                    done.add(id(prog))
-                transfer = s.model.transfer_tex if settings.prt else s.model.fallback_transfer_tex()
-                transfer.use(UNIT_TRANSFER)
-                s.instances.env_tex.use(UNIT_ENV)
-                for part in s.model.parts:
-                    self._material(prog, part, white, lambert=False)
-                    set_uniform(prog, "u_vertex_offset", part.vertex_offset)
-                    if part.two_sided:
-                        ctx.disable(moderngl.CULL_FACE)
-                    else:
-                        ctx.enable(moderngl.CULL_FACE)
-                        ctx.cull_face = "back"
-                    gpu.part_vao(prog, part, s.instances).render(
-                        moderngl.TRIANGLES, instances=s.instances.count
-                    )
-            if gpu.terrain is not None:
-                t = gpu.terrain
-                prog = self.program(t.order, terrain=True)
-                if id(prog) not in done:
-                    self._frame_uniforms(prog, lights, cascades, atlas_size, settings)
-                (t.transfer_tex if settings.prt else t.fallback_tex).use(UNIT_TRANSFER)
-                gpu.terrain_instances.env_tex.use(UNIT_ENV)
-                (t.color_tex or white).use(UNIT_COLOR)
-                white.use(UNIT_NORMAL)
-                set_uniform(prog, "u_has_color_tex", t.color_tex is not None)
-                set_uniform(prog, "u_has_normal_tex", False)
-                set_uniform(prog, "u_alpha_test", False)
-                set_uniform(prog, "u_base_color", (1.0, 1.0, 1.0))
-                set_uniform(prog, "u_lambert", True)
-                set_uniform(prog, "u_transmittance", (0.0, 0.0, 0.0))
-                set_uniform(prog, "u_roughness", 1.0)
-                set_uniform(prog, "u_isotropy", 1.0)
-                set_uniform(prog, "u_f0", 0.0)
-                set_uniform(prog, "u_vertex_offset", 0)
-                ctx.disable(moderngl.CULL_FACE)
-                gpu.terrain_vao(prog).render(moderngl.TRIANGLES)
+            tris = draw_batches(
+                ctx, self.programs, gpu, batches, white, depth_only=False, prt=prt, setup=setup
+            )
+            tris += draw_terrain(
+                ctx, self.programs, gpu, white, depth_only=False, prt=prt, setup=setup
+            )
         finally:
             if a2c:
                 ctx.disable_direct(GL_SAMPLE_ALPHA_TO_COVERAGE)
             ctx.disable(moderngl.CULL_FACE)
-
-    @staticmethod
-    def _material(prog: moderngl.Program, part, white: moderngl.Texture, lambert: bool) -> None:
-        m = part.material
-        (part.color_tex or white).use(UNIT_COLOR)
-        (part.normal_tex or white).use(UNIT_NORMAL)
-        set_uniform(prog, "u_has_color_tex", part.color_tex is not None)
-        set_uniform(prog, "u_has_normal_tex", part.normal_tex is not None)
-        set_uniform(prog, "u_alpha_test", part.alpha_test)
-        set_uniform(prog, "u_alpha_cutoff", float(m.alpha_cutoff))
-        set_uniform(prog, "u_base_color", tuple(float(x) for x in np.asarray(m.base_color)[:3]))
-        set_uniform(prog, "u_lambert", lambert)
-        set_uniform(prog, "u_transmittance", tuple(float(x) for x in m.transmittance[:3]))
-        set_uniform(prog, "u_roughness", float(m.schlick.roughness))
-        set_uniform(prog, "u_isotropy", float(m.schlick.isotropy))
-        set_uniform(prog, "u_f0", float(m.schlick.f0))
+        return tris

@@ -12,21 +12,10 @@ from lumifolia.render.tonemap import to_uint8, tonemap
 
 
 def write_exr(path: str | Path, hdr: np.ndarray) -> None:
-    """Linear float32 RGB EXR; through lumifolia.sky's writer when it has one."""
-    img = np.ascontiguousarray(np.asarray(hdr, np.float32)[..., :3])
-    try:
-        from lumifolia.sky import write_hdr  # type: ignore[attr-defined]
-    except ImportError:
-        write_hdr = None
-    if write_hdr is not None:
-        write_hdr(path, img)
-        return
-    import OpenEXR
+    """Linear float32 RGB EXR (lumifolia.sky's writer: atomic, refuses NaN/Inf)."""
+    from lumifolia.sky import write_hdr
 
-    with atomic_path(path, suffix=".exr") as tmp:
-        header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-        with OpenEXR.File(header, {"RGB": img}) as f:
-            f.write(str(tmp))
+    write_hdr(path, np.ascontiguousarray(np.asarray(hdr, np.float32)[..., :3]))
 
 
 def save_image(

@@ -68,7 +68,7 @@ def transfer_vertex_data(transfer: Transfer, order: int = TRANSFER_ORDER) -> np.
     return out.reshape(v, 40)
 
 
-def _fill_empty(vals: np.ndarray, cover: np.ndarray, grid: int, tile: int) -> np.ndarray:
+def fill_empty(vals: np.ndarray, cover: np.ndarray, grid: int, tile: int) -> np.ndarray:
     """Straight values (divided by coverage); empty texels take their nearest covered
     neighbour's value within the same view tile, so bilinear taps at a silhouette never
     pull in zeros (the impostor's alpha comes from the albedo atlas, not from here)."""
@@ -209,7 +209,7 @@ def _capture_transfer(cap: _Capture, grid, tp, center, radius, order) -> np.ndar
     n2 = order * order
     cover = flat[..., 0, 19]  # premultiplied coverage of the seen side (both sides equal)
     vals = np.concatenate([flat[..., 0, : 2 * n2], flat[..., 1, : 2 * n2]], axis=-1)
-    straight = _fill_empty(vals, cover, grid, tp)
+    straight = fill_empty(vals, cover, grid, tp)
     return straight.reshape(size, size, 2, 2, n2).astype(np.float16)
 
 

@@ -68,12 +68,15 @@ def atlas_mip_levels(
 
 
 def atlas_textures(
-    ctx: moderngl.Context, atlas: ImpostorAtlas, preserve_coverage: bool = True
+    ctx: moderngl.Context,
+    atlas: ImpostorAtlas,
+    preserve_coverage: bool = True,
+    cutoff: float = IMPOSTOR_ALPHA_CUTOFF,
 ) -> list[moderngl.Texture]:
     """Albedo, normal+depth and transmittance textures (RGBA8, trilinear, clamped) with the
-    levels of :func:`atlas_mip_levels`."""
+    levels of :func:`atlas_mip_levels` (coverage kept for the shader's alpha ``cutoff``)."""
     texs = []
-    for levels in atlas_mip_levels(atlas, preserve_coverage=preserve_coverage):
+    for levels in atlas_mip_levels(atlas, cutoff, preserve_coverage=preserve_coverage):
         q = [np.ascontiguousarray(np.round(lv * 255.0).astype(np.uint8)) for lv in levels]
         t = ctx.texture((q[0].shape[1], q[0].shape[0]), 4, q[0].tobytes())
         t.build_mipmaps(0, len(q) - 1)  # allocates the levels, sets MAX_LEVEL; overwritten

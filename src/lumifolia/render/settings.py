@@ -1,9 +1,15 @@
-"""RenderSettings: every switch and knob of a frame in one plain dataclass."""
+"""RenderSettings: every switch and knob of a frame in one plain dataclass.
+
+Only frame knobs live here; what the offline bake computes (SH order, PRT samples and
+bounces, terrain transfer, impostor resolution) is :class:`lumifolia.baked.BakeSettings`.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Literal
+
+from lumifolia.lod.select import LodSettings
 
 Mode = Literal["full", "baseline", "depth"]
 
@@ -24,9 +30,9 @@ class RenderSettings:
     shadow_map_size: resolution of each cascade's tile in the shadow atlas.
     cascades: number of shadow cascades (1–4).
     shadow_distance: farthest view depth that gets shadows (None = fitted to the scene).
-    terrain_prt: use the terrain's sky-visibility transfer when lumifolia.envlight offers it.
-    sh_order, prt_samples, prt_bounces: PRT settings when the renderer computes transfers
-        itself (cached by lumifolia.transfer); ``draft()`` gives cheap ones.
+    lod: level-of-detail selection by projected size (lumifolia.lod.select); None = every
+        plant at level 0 (the full model).
+    lod_colors: tint each level (viewer debugging; red 0, yellow 1, green impostor).
     """
 
     mode: Mode = "full"
@@ -45,15 +51,13 @@ class RenderSettings:
     normal_offset_texels: float = 1.5
     polygon_offset: tuple[float, float] = (1.5, 2.0)
     phong_exponent: float = 32.0
-    terrain_prt: bool = True
-    sh_order: int = 5
-    prt_samples: int = 1024
-    prt_bounces: int = 2
+    lod: LodSettings | None = field(default_factory=LodSettings)
+    lod_colors: bool = False
 
     @classmethod
     def draft(cls, **changes) -> RenderSettings:
-        """Cheap PRT (few samples, one bounce) and shadows for a quick first render."""
-        base = {"prt_samples": 128, "prt_bounces": 1, "shadow_map_size": 1024, "msaa": 2}
+        """Smaller shadow maps and less MSAA for a quick first render."""
+        base = {"shadow_map_size": 1024, "msaa": 2}
         base.update(changes)
         return cls(**base)
 

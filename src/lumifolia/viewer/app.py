@@ -1,8 +1,9 @@
 """The interactive viewer window (moderngl-window, glfw backend by default).
 
 The window only translates its key codes into ViewerState key names, passes mouse
-drags to the StrollerCamera and shows what LodRenderer draws (tone-mapped on the GPU,
-text overlay on top). ``step()`` is one frame, so tests and benchmarks can drive the
+drags to the StrollerCamera and shows what the renderer (lumifolia.render.FrameRenderer,
+the same as for stills) draws, tone-mapped on the GPU with the text overlay on top.
+``step()`` is one frame, so tests and benchmarks can drive the
 window without its event loop.
 """
 
@@ -14,9 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from lumifolia.baked import BakedScene, BakeSettings
 from lumifolia.errors import LumifoliaError
-from lumifolia.lod.renderer import FrameFlags, FrameStats, LodRenderer
 from lumifolia.lod.select import LodSettings
+from lumifolia.render.frame import FrameRenderer, FrameStats
+from lumifolia.render.settings import RenderSettings
 from lumifolia.render.tonemap import exposure_scale
 from lumifolia.scene.types import Camera, Scene
 from lumifolia.viewer.camera import StrollerCamera
@@ -38,7 +41,7 @@ def default_view(scene: Scene) -> Camera:
 class ViewerApp:
     def __init__(
         self,
-        scene: Scene,
+        scene: Scene | BakedScene,
         width: int = 1280,
         height: int = 976,
         backend: str = "glfw",
@@ -46,8 +49,15 @@ class ViewerApp:
         out_dir: str | Path = ".",
         visible: bool = True,
         shadow_distance: float = 120.0,
-        prt: bool = True,
+        msaa: int = 1,
+        bake_settings: BakeSettings | None = None,
+        cache_dir: str | Path | None = None,
     ):
+        """``scene``: a BakedScene, or a Scene baked here (``bake_settings``, default
+        :func:`lumifolia.viewer.scenes.view_bake_settings`) on the window's own context (Mesa
+        aborts a process that mixes a GLX window context with an EGL one)."""
+        baked = scene if isinstance(scene, BakedScene) else None
+        scene = baked.scene if baked is not None else scene
         import moderngl_window
 
         try:
@@ -67,11 +77,18 @@ class ViewerApp:
         self.window.exit_key = None  # Escape goes through the key map (quit)
         self.ctx = self.window.ctx
         self.scene = scene
-        self.lod = lod or LodSettings()
-        self.out_dir = Path(out_dir)
-        self.renderer = LodRenderer(
-            self.ctx, scene, shadow_distance=shadow_distance, progress=True, prt=prt
+        if baked is None:
+            from lumifolia.bake import bake
+            from lumifolia.viewer.scenes import view_bake_settings
+
+            settings = bake_settings or view_bake_settings()
+            baked = bake(scene, settings, progress=True, cache_dir=cache_dir, ctx=self.ctx)
+        self.baked = baked
+        self.settings = RenderSettings(
+            lod=lod or LodSettings(), shadow_distance=shadow_distance, msaa=msaa, sky=True
         )
+        self.out_dir = Path(out_dir)
+        self.renderer = FrameRenderer(self.ctx)
         self.camera = StrollerCamera.from_camera(default_view(scene), scene.terrain)
         self.state = ViewerState()
         keys = self.window.keys
@@ -127,20 +144,14 @@ class ViewerApp:
         w, h = self.window.buffer_size
         self.overlay.resize((w, h))
         t0 = time.perf_counter()
-        lod = LodSettings(
-            self.lod.thresholds_px,
-            self.lod.band,
-            self.lod.quality * self.state.lod_quality,
-            self.lod.min_px,
-        )
-        stats = self.renderer.render(
-            self.camera.to_camera(), w, h, FrameFlags.from_dict(self.state.render_flags), lod
-        )
+        settings = self.state.render_settings(self.settings)
+        self.renderer.draw(self.baked, self.camera.to_camera(), w, h, settings)
+        stats = self.renderer.stats
         if self.exposure is None or self.frames % 30 == 0:
-            hdr = self.renderer.read_hdr()[::8, ::8]
+            hdr = self.read_hdr()[::8, ::8]
             self.exposure = exposure_scale(hdr)  # the same automatic exposure as stills
         self._overlay(stats)
-        self.renderer.display(
+        self.renderer.show(
             self.window.fbo,
             self.exposure,
             self.overlay.tex if (self.state.show_overlay or self.state.show_help) else None,
@@ -161,15 +172,18 @@ class ViewerApp:
         lines: list[str] = []
         if self.state.show_overlay:
             ms = float(np.median(self.frame_ms)) if self.frame_ms else 0.0
-            f = self.state.render_flags
+            st = self.state
+            levels = "  ".join(
+                f"{name} {n}"
+                for name, n in zip(("full", "simplified", "impostor"), stats.per_level)
+            )
             lines += [
                 f"{ms:6.1f} ms/frame  ({1000.0 / ms if ms > 0 else 0:5.1f} fps)   H: help",
-                f"plants: full {stats.per_level[0]}  simplified {stats.per_level[1]}  impostor "
-                f"{stats.per_level[2]}  (visible {stats.visible} of {stats.total}, shadow casters "
-                f"{stats.shadow_casters})",
-                f"{'baseline' if self.state.baseline else 'full'} lighting  "
-                f"shadows {int(f['shadows'])} PRT {int(f['prt'])} "
-                f"transl. {int(f['translucency'])} nmaps {int(f['normal_maps'])}  "
+                f"plants: {levels}  (visible {stats.visible} of {stats.instances}, shadow "
+                f"casters {stats.shadow_casters})",
+                f"{'baseline' if st.baseline else 'full'} lighting  "
+                f"shadows {int(st.shadows)} PRT {int(st.prt)} "
+                f"transl. {int(st.translucency)} nmaps {int(st.normal_maps)}  "
                 f"{'fly' if self.camera.fly else 'walk'} {self.camera.speed:.1f} m/s  "
                 f"LOD quality {self.state.lod_quality:.2f}",
             ]
@@ -189,7 +203,7 @@ class ViewerApp:
         rgb = self.read_ldr()
         with atomic_path(png) as tmp:
             Image.fromarray(np.ascontiguousarray(rgb), "RGB").save(tmp, format="PNG")
-        write_exr(exr, self.renderer.read_hdr())
+        write_exr(exr, self.read_hdr())
         self.screenshots += [png, exr]
         return png, exr
 
@@ -202,13 +216,17 @@ class ViewerApp:
         fbo = self.ctx.framebuffer([tex])
         try:
             show = self.state.show_overlay or self.state.show_help
-            self.renderer.display(fbo, self.exposure or 1.0, self.overlay.tex if show else None)
+            self.renderer.show(fbo, self.exposure or 1.0, self.overlay.tex if show else None)
             img = np.frombuffer(fbo.read(components=4), np.uint8).reshape(h, w, 4)[::-1, :, :3]
         finally:
             self.window.fbo.use()
             fbo.release()
             tex.release()
         return np.ascontiguousarray(img)
+
+    def read_hdr(self) -> np.ndarray:
+        """The last frame's linear HDR radiance, (H, W, 3) float32 top row first."""
+        return self.renderer.target.read()
 
     def run(self, max_frames: int | None = None) -> int:
         while not self.window.is_closing and (max_frames is None or self.frames < max_frames):

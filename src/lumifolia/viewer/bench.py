@@ -1,8 +1,9 @@
 """``lumifolia bench``: frame times of three cases in one run (measured, never asserted).
 
-- "1 plant" and "100 plants": full quality through the renderer (lumifolia.render
-  FrameRenderer, mode full: PRT, Schlick, translucency, normal maps, cascaded shadows);
-- "100k scene": the shipped 100,000-plant scene through the LOD renderer.
+Every case draws through the one renderer (lumifolia.render.FrameRenderer, mode full: PRT,
+Schlick, translucency, normal maps, cascaded shadows) after a draft bake (cached):
+- "1 plant" and "100 plants": every plant at level 0 (LOD off, full quality);
+- "100 plants, LOD" (case 100lod) and "100k scene": with the LOD policy.
 
 Each case renders 2 warm-up frames, then ``frames`` timed frames along a short camera
 path (so nothing is trivially reused); a frame's time is wall clock from the start of
@@ -17,8 +18,6 @@ import time
 
 import numpy as np
 
-from lumifolia.lod.renderer import LodRenderer
-from lumifolia.lod.select import LodSettings
 from lumifolia.scene.types import Camera, PlacedSpecies, Scene
 
 
@@ -79,28 +78,52 @@ def _time(render_one, cams: list[Camera], ctx) -> list[float]:
     return out
 
 
+def _case(name, plants, ms, mode, stats, **extra) -> dict:
+    med, p95 = _stats(ms)
+    print(f"bench: {name}: median {med:.1f} ms, p95 {p95:.1f} ms", file=sys.stderr)
+    return {
+        "name": name,
+        "plants": plants,
+        "median_ms": med,
+        "p95_ms": p95,
+        "mode": mode,
+        "rss_mb": _rss_mb(),
+        "per_level": stats.per_level,
+        "visible": stats.visible,
+        "shadow_casters": stats.shadow_casters,
+        "triangles": stats.triangles,
+        **extra,
+    }
+
+
 def run_bench(
-    width: int = 1280,
-    height: int = 976,
-    frames: int = 20,
+    width: int = 640,
+    height: int = 488,
+    frames: int = 8,
     plant: str = "broadleaf",
     scene: str = "meadow_100k",
     cases: list[str] | None = None,
     envlight: bool = True,
     prt: bool = True,
 ) -> dict:
-    from lumifolia.render import create_context
+    from lumifolia.bake import bake
+    from lumifolia.lod.select import LodSettings
+    from lumifolia.render import FrameRenderer, RenderSettings, create_context
+    from lumifolia.viewer.scenes import view_bake_settings
 
     cases = cases or ["1", "100", "100k"]
     ctx = create_context()
+    fr = FrameRenderer(ctx)
     result: dict = {
         "width": width,
         "height": height,
         "frames": frames,
         "gl_renderer": ctx.info.get("GL_RENDERER", "?"),
+        "renderer": fr.name,
         "cases": [],
         "memory": {},
     }
+    base = RenderSettings(mode="full", shadow_map_size=2048, msaa=4, prt=prt)
     small = [c for c in cases if c in ("1", "100", "100lod")]
     if small:
         from lumifolia.plants import load_plant
@@ -110,78 +133,30 @@ def run_bench(
         sky = load_skylight(default_sky_path())
         for c in small:
             n = int(c.removesuffix("lod"))
+            lod = c.endswith("lod")
             sc, r = _small_scene(model, sky, n)
             cams = _path_small(n, r, float(model.bounds[1][1]), frames + 2)
-            name = f"{n} plant{'s' if n > 1 else ''}, full quality"
-            if c.endswith("lod"):
-                lr = LodRenderer(ctx, sc, prt=prt)
+            name = f"{n} plant{'s' if n > 1 else ''}, " + ("LOD" if lod else "full quality")
+            print(f"bench: {name} (baking if not cached)", file=sys.stderr)
+            baked = bake(sc, view_bake_settings(envlight=False, prt=prt), progress=True, ctx=ctx)
+            settings = base.with_(lod=LodSettings() if lod else None)
 
-                def draw_lod(cam, lr=lr):
-                    lr.render(cam, width, height)
+            def draw(cam, baked=baked, settings=settings):
+                fr.draw(baked, cam, width, height, settings)
 
-                ms = _time(draw_lod, cams, ctx)
-                lr.release()
-                med, p95 = _stats(ms)
-                result["cases"].append(
-                    {
-                        "name": f"{n} plants, LOD",
-                        "plants": n,
-                        "median_ms": med,
-                        "p95_ms": p95,
-                        "mode": "lod",
-                        "rss_mb": _rss_mb(),
-                    }
-                )
-                continue
-            try:
-                from lumifolia.render import FrameRenderer, RenderSettings
-
-                fr = FrameRenderer(ctx)
-                # Full quality frame; the PRT precompute at draft sample counts (same shader
-                # cost per frame, minutes less of ray casting before the first frame).
-                settings = RenderSettings.draft(mode="full", shadow_map_size=2048, msaa=4)
-                print(f"bench: {name} (precomputing PRT if not cached)", file=sys.stderr)
-                tr = None if prt else {"plant": None}
-                fr.prepare(sc, settings, tr)
-
-                def draw(cam, fr=fr, sc=sc, settings=settings, tr=tr):
-                    fr.draw(sc, cam, width, height, settings, tr)
-
-                ms = _time(draw, cams, ctx)
-                fr.release()
-                mode = "render:full" + ("" if prt else " (no PRT)")
-            except ImportError:
-                lr = LodRenderer(ctx, sc, prt=prt)
-                full = LodSettings(quality=1e6)
-
-                def draw(cam, lr=lr, full=full):
-                    lr.render(cam, width, height, lod=full)
-
-                ms = _time(draw, cams, ctx)
-                lr.release()
-                mode = "lod:level0"
-            med, p95 = _stats(ms)
-            result["cases"].append(
-                {
-                    "name": name,
-                    "plants": n,
-                    "median_ms": med,
-                    "p95_ms": p95,
-                    "mode": mode,
-                    "rss_mb": _rss_mb(),
-                }
-            )
-            print(f"bench: {name}: median {med:.1f} ms, p95 {p95:.1f} ms", file=sys.stderr)
+            ms = _time(draw, cams, ctx)
+            mode = ("lod" if lod else "level 0") + ("" if prt else " (no PRT)")
+            result["cases"].append(_case(name, n, ms, mode, fr.stats))
     if "100k" in cases:
         from lumifolia.viewer.camera import StrollerCamera
         from lumifolia.viewer.scenes import load_view_scene
 
         t = time.perf_counter()
         print(f"bench: loading {scene}", file=sys.stderr)
-        big = load_view_scene(scene, envlight=envlight)
+        big = load_view_scene(scene)
         load_s = time.perf_counter() - t
         t = time.perf_counter()
-        lr = LodRenderer(ctx, big, progress=True, prt=prt)
+        baked = bake(big, view_bake_settings(envlight=envlight, prt=prt), progress=True, ctx=ctx)
         build_s = time.perf_counter() - t
         cam0 = (
             next(iter(big.cameras.values()))
@@ -193,41 +168,27 @@ def run_bench(
         cams = []
         for _ in range(frames + 2):
             cams.append(walker.to_camera())
-            walker.move(
-                1.0, {"forward"}, big.terrain
-            )  # 1 m per frame (walking pace at 2 m/s: 2 fps)
+            walker.move(1.0, {"forward"}, big.terrain)  # 1 m per frame (walking pace)
             walker.look(4.0, 0.0)
-        stats = []
+        cpu = []
 
         def one(cam):
-            stats.append(lr.render(cam, width, height))
+            fr.draw(baked, cam, width, height, base)
+            cpu.append(fr.stats.cpu_ms)
 
         ms = _time(one, cams, ctx)
-        med, p95 = _stats(ms)
-        last = stats[-1]
-        cpu = float(np.median([s.cpu_ms for s in stats[2:]]))
         result["cases"].append(
-            {
-                "name": f"{big.n_instances // 1000}k scene, LOD",
-                "plants": big.n_instances,
-                "median_ms": med,
-                "p95_ms": p95,
-                "mode": "lod",
-                "rss_mb": _rss_mb(),
-                "per_level": last.per_level,
-                "visible": last.visible,
-                "shadow_casters": last.shadow_casters,
-                "triangles": last.triangles,
-                "cpu_submit_ms": cpu,
-                "load_s": load_s,
-                "build_s": build_s,
-                "gpu_mb": lr.gpu_bytes() / 2**20,
-            }
+            _case(
+                f"{big.n_instances // 1000}k scene, LOD",
+                big.n_instances,
+                ms,
+                "lod",
+                fr.stats,
+                cpu_submit_ms=float(np.median(cpu[2:])),
+                load_s=load_s,
+                bake_s=build_s,
+            )
         )
-        print(
-            f"bench: 100k: median {med:.1f} ms, p95 {p95:.1f} ms, levels {last.per_level}",
-            file=sys.stderr,
-        )
-        lr.release()
+    fr.release()
     result["memory"] = {"peak_rss_mb": _rss_mb()}
     return result

@@ -37,14 +37,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     b = subparsers.add_parser(
         "bench",
-        help="frame times: 1 plant, 100 plants (full quality), the 100k scene with LOD",
+        help="frame times: 1 plant, 100 plants, the 100k scene (one renderer, LOD)",
         description="Render fixed camera paths off-screen (EGL) and report median and p95 frame "
         "times per case, plus memory. Measured, never asserted.",
     )
-    b.add_argument("--width", type=int, default=1280)
-    b.add_argument("--height", type=int, default=976)
+    # defaults sized for a 2-core machine without a GPU (the whole run within minutes);
+    # bigger runs by flag
+    b.add_argument("--width", type=int, default=640)
+    b.add_argument("--height", type=int, default=488)
     b.add_argument(
-        "--frames", type=int, default=20, help="timed frames per case (after 2 warm-up frames)"
+        "--frames", type=int, default=8, help="timed frames per case (after 2 warm-up frames)"
     )
     b.add_argument(
         "--plant", default="broadleaf", help="species or plant file for the 1/100-plant cases"
@@ -53,7 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     b.add_argument(
         "--cases",
         default="1,100,100k",
-        help="comma list of cases: 1, 100, 100k (and 100lod: the 100 plants with LOD)",
+        help="comma list of cases: 1, 100, 100k (and 100lod: the 100 plants with LOD on)",
     )
     b.add_argument(
         "--no-envlight", action="store_true", help="100k scene without local environments"
@@ -67,7 +69,7 @@ def _view(args: argparse.Namespace) -> dict:
     from lumifolia.errors import LumifoliaError
     from lumifolia.lod.select import LodSettings
     from lumifolia.viewer.app import ViewerApp
-    from lumifolia.viewer.scenes import load_view_scene
+    from lumifolia.viewer.scenes import load_view_scene, view_bake_settings
 
     if args.width < 16 or args.height < 16:
         raise LumifoliaError("--width/--height must be at least 16 pixels")
@@ -82,15 +84,14 @@ def _view(args: argparse.Namespace) -> dict:
         raise LumifoliaError(
             "no display: set DISPLAY (e.g. `Xvfb :99 & export DISPLAY=:99`) to open the viewer"
         )
-    scene = load_view_scene(args.scene, envlight=not args.no_envlight)
     app = ViewerApp(
-        scene,
+        load_view_scene(args.scene),
         args.width,
         args.height,
         backend=args.backend,
         lod=LodSettings(quality=args.quality),
         out_dir=args.screenshot_dir,
-        prt=not args.no_prt,
+        bake_settings=view_bake_settings(envlight=not args.no_envlight, prt=not args.no_prt),
     )
     try:
         frames = app.run(args.frames)

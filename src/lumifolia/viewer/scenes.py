@@ -1,19 +1,17 @@
-"""Scene loading for the viewer and the bench: file/name → Scene with local environments."""
+"""Scene loading for the viewer and the bench: file/name → Scene → BakedScene (the bake's
+cache makes the second start fast)."""
 
 from __future__ import annotations
 
-import logging
-import sys
 from pathlib import Path
 
+from lumifolia.baked import BakedScene, BakeSettings
 from lumifolia.errors import LumifoliaError
 from lumifolia.scene.types import Scene
 
-log = logging.getLogger(__name__)
 
-
-def load_view_scene(spec: str | Path | None, envlight: bool = True, order: int = 5) -> Scene:
-    """Load a scene file or shipped name (None = default) and fill ``env_sh`` (cached stage)."""
+def load_view_scene(spec: str | Path | None) -> Scene:
+    """Load a scene file or shipped name (None = the default meadow)."""
     from lumifolia.scene import load_scene
     from lumifolia.scene.default import resolve_scene
 
@@ -22,15 +20,18 @@ def load_view_scene(spec: str | Path | None, envlight: bool = True, order: int =
         raise LumifoliaError(
             f"{path}: scene file not found (give a .toml file or a shipped scene name)"
         )
-    scene = load_scene(path)
-    if envlight and scene.env_sh is None:
-        try:
-            from lumifolia.envlight import prepare_scene_lighting
-        except ImportError:
-            print(
-                "lumifolia: local environments unavailable; plants see the open sky",
-                file=sys.stderr,
-            )
-            return scene
-        prepare_scene_lighting(scene, order=order)
-    return scene
+    return load_scene(path)
+
+
+def view_bake_settings(envlight: bool = True, prt: bool = True) -> BakeSettings:
+    """Draft PRT (the interactive cases; the frame's shader cost is the same as final)."""
+    changes: dict = {"local_env": envlight}
+    if not prt:
+        changes.update(prt_samples=0, terrain_prt=False)
+    return BakeSettings.draft(**changes)
+
+
+def bake_view_scene(scene: Scene, envlight: bool = True, prt: bool = True) -> BakedScene:
+    from lumifolia.bake import bake
+
+    return bake(scene, view_bake_settings(envlight, prt), progress=True)

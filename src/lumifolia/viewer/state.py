@@ -3,7 +3,9 @@ on its own; the window only translates its key codes into these names."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+
+from lumifolia.render.settings import RenderSettings
 
 # key name → (action, help text). Movement keys are "held" actions handled every frame.
 KEYMAP: dict[str, tuple[str, str]] = {
@@ -49,7 +51,7 @@ HELD_ACTIONS = {
 
 @dataclass
 class ViewerState:
-    """Toggles the keys flip; ``render_flags`` is what the frame renderer reads."""
+    """Toggles the keys flip; ``render_settings`` turns them into the frame's settings."""
 
     baseline: bool = False
     shadows: bool = True
@@ -100,19 +102,22 @@ class ViewerState:
         if entry is not None:
             self.held.discard(entry[0])
 
-    @property
-    def render_flags(self) -> dict[str, bool]:
-        """Lighting terms on/off; baseline = sun (Lambert, shadowed) + flat sky ambient only."""
-        full = not self.baseline
-        return {
-            "shadows": self.shadows,
-            "prt": self.prt and full,
-            "indirect_sh": full,
-            "translucency": self.translucency and full,
-            "normal_maps": self.normal_maps and full,
-            "schlick": full,
-            "lod_colors": self.lod_colors,
-        }
+    def render_settings(self, base: RenderSettings) -> RenderSettings:
+        """The frame's settings with this state's toggles: baseline = the paper's default
+        OpenGL model (ambient + Lambert + Blinn-Phong, same shadows); LOD quality scaled."""
+        lod = base.lod
+        if lod is not None:
+            lod = replace(lod, quality=lod.quality * self.lod_quality)
+        return replace(
+            base,
+            mode="baseline" if self.baseline else "full",
+            shadows=self.shadows,
+            prt=self.prt,
+            translucency=self.translucency,
+            normal_maps=self.normal_maps,
+            lod_colors=self.lod_colors,
+            lod=lod,
+        )
 
     def turn(self, camera, dt: float, rate: float = 1.5) -> None:
         """Arrow keys turn the camera at ``rate`` rad/s (mouse look without a mouse)."""

@@ -1,8 +1,18 @@
-// Main (forward) pass, fragment stage: direct sun (Schlick two-layer or the baseline
-// Blinn-Phong), translucency, normal maps, cut-outs, cascaded shadows, PRT indirect.
+// The forward pass and the depth-only passes, fragment stage (variants as in forward.vert).
+// Direct sun (Schlick two-layer or the baseline Blinn-Phong), translucency, normal maps,
+// cut-outs, cascaded shadows, PRT indirect; every LOD level goes through the same shading,
+// only where the surface comes from differs (mesh varyings or the impostor atlases).
 #include "schlick.glsl"
 #include "shadow_sample.glsl"
+#include "dither.glsl"
+#include "prt.glsl"
+#ifdef IMPOSTOR
+#define IMPOSTOR_FRAGMENT
+#include "impostor.glsl"
+#endif
 
+flat in vec4 v_extra;  // (instance index, fade, side, level code)
+#ifndef IMPOSTOR
 centroid in vec3 v_world;
 centroid in vec3 v_normal;
 centroid in vec4 v_tangent;
@@ -11,7 +21,10 @@ centroid in vec3 v_e0;
 centroid in vec3 v_e1;
 centroid in vec3 v_color;
 centroid in float v_view_depth;
+#endif
 
+uniform mat4 u_view_proj;
+uniform mat4 u_view;
 uniform vec3 u_eye;
 uniform vec3 u_sun_dir;          // unit, towards the sun
 uniform vec3 u_sun_irradiance;   // on a plane facing the sun; zero without a sun
@@ -35,14 +48,48 @@ uniform bool u_use_shadows;
 uniform bool u_use_translucency;
 uniform bool u_use_normal_maps;
 uniform bool u_use_indirect;
+uniform bool u_lod_colors;
 uniform vec3 u_ambient_irradiance;  // baseline: sky irradiance of an open horizontal plane
 uniform float u_phong_exponent;
+uniform float u_imp_depth_bias;  // object-frame units (shadow casters only)
 
-out vec4 f_color;
+layout(location = 0) out vec4 f_color;
+layout(location = 1) out uint f_level;  // 255 - level code (clear 0 = background, 255)
 
 void main() {
+#if !defined(TERRAIN) && !defined(DEPTH_ONLY)
+    if (dither_discard(v_extra.x, v_extra.y, v_extra.z)) discard;
+#endif
+    float alpha = 1.0;
+#ifdef IMPOSTOR
+    ImpostorHit hit;
+    if (!impostor_hit(u_eye, hit)) discard;
+#ifdef DEPTH_ONLY
+    // gl_FragDepth bypasses the polygon offset: push the caster back along the light's rays
+    // by a few atlas texels instead (the baked depth is that coarse), or the crown shadows
+    // itself where it faces the sun
+    vec4 clip = u_view_proj * vec4(hit.world - u_view_dir * (u_imp_depth_bias * v_scale), 1.0);
+#else
+    vec4 clip = u_view_proj * vec4(hit.world, 1.0);
+#endif
+    gl_FragDepth = clamp(clip.z / clip.w * 0.5 + 0.5, 0.0, 1.0);
+#ifdef DEPTH_ONLY
+    return;
+#else
+    vec3 world = hit.world;
+    vec3 albedo = hit.albedo;
+    vec3 transmittance = hit.transmit;
+    bool front = true;                 // the baked normal faces the capture camera
+    vec3 n_geo = hit.normal;
+    vec3 n = n_geo;
+    vec3 t = normalize(abs(n.y) < 0.99 ? cross(vec3(0.0, 1.0, 0.0), n) : vec3(1.0, 0.0, 0.0));
+    float view_depth = -(u_view * vec4(world, 1.0)).z;
+    vec3 e_near = vec3(0.0), e_far = vec3(0.0);
+    if (u_use_indirect) impostor_irradiance(hit, int(v_extra.x + 0.5), e_near, e_far);
+#endif
+#else
     vec4 texel = u_has_color_tex ? texture(u_color_tex, v_uv) : vec4(1.0);
-    float alpha = texel.a;
+    alpha = texel.a;
     if (u_alpha_test) {
         if (u_alpha_to_coverage) {
             // sharpen alpha around the cutoff to about one pixel (keeps MSAA coverage crisp)
@@ -52,8 +99,12 @@ void main() {
             discard;
         }
     }
+#ifdef DEPTH_ONLY
+    return;
+#else
+    vec3 world = v_world;
     vec3 albedo = u_base_color * texel.rgb * v_color;
-
+    vec3 transmittance = u_transmittance;
     // two-sided: shade the side that faces the viewer
     bool front = gl_FrontFacing;
     vec3 n_geo = normalize(v_normal);
@@ -69,14 +120,20 @@ void main() {
         n_geo = -n_geo;
         n = -n;
     }
-    vec3 v = normalize(u_eye - v_world);
+    float view_depth = v_view_depth;
+    vec3 e_near = front ? v_e0 : v_e1;
+    vec3 e_far = front ? v_e1 : v_e0;
+#endif
+#endif
+#ifndef DEPTH_ONLY
+    vec3 v = normalize(u_eye - world);
     vec3 l = u_sun_dir;
     float geo_nl = dot(n_geo, l);
 
     // sun visibility (cascaded shadow map); the receiver is offset towards the light side
     float vis = 1.0;
     if (u_use_shadows && dot(u_sun_irradiance, vec3(1.0)) > 0.0) {
-        vis = shadow_visibility(v_world, geo_nl >= 0.0 ? n_geo : -n_geo, v_view_depth);
+        vis = shadow_visibility(world, geo_nl >= 0.0 ? n_geo : -n_geo, view_depth);
     }
 
     vec3 color = vec3(0.0);
@@ -90,13 +147,11 @@ void main() {
             }
         } else if (u_use_translucency) {
             // diffuse transmission of the sun through a leaf lit from behind
-            color += u_transmittance / PI * u_sun_irradiance * (-geo_nl) * vis;
+            color += transmittance / PI * u_sun_irradiance * (-geo_nl) * vis;
         }
         if (u_use_indirect) {
-            vec3 e_near = front ? v_e0 : v_e1;
-            vec3 e_far = front ? v_e1 : v_e0;
             color += albedo / PI * e_near;
-            if (u_use_translucency) color += u_transmittance / PI * e_far;
+            if (u_use_translucency) color += transmittance / PI * e_far;
         }
     } else {
         // the "default OpenGL light model": ambient + Lambert + Blinn-Phong, same shadows
@@ -109,5 +164,10 @@ void main() {
             color += (albedo / PI + vec3(spec)) * u_sun_irradiance * nl * vis;
         }
     }
+#ifndef TERRAIN
+    if (u_lod_colors) color = lod_tint(v_extra.w) * (0.3 + dot(color, vec3(0.2126, 0.7152, 0.0722)));
+#endif
     f_color = vec4(color, u_alpha_test && u_alpha_to_coverage ? clamp(alpha, 0.0, 1.0) : 1.0);
+    f_level = uint(255.0 - v_extra.w + 0.5);
+#endif
 }

@@ -1,6 +1,22 @@
-// Main (forward) pass, vertex stage: instanced plants and the terrain.
+// The forward pass and the depth-only passes (shadow cascades, depth mode), vertex stage.
+// One source for every kind of draw, by define: instanced plant meshes (any LOD level),
+// TERRAIN (one identity instance, per-vertex albedo), IMPOSTOR (billboards of the
+// octahedral impostor); DEPTH_ONLY skips the light.
 #include "prt.glsl"
+#include "instance.glsl"
+#ifdef IMPOSTOR
+#define IMPOSTOR_VERTEX
+#include "impostor.glsl"
+#endif
 
+uniform mat4 u_view_proj;
+uniform mat4 u_view;
+uniform vec3 u_eye;
+uniform bool u_use_indirect;
+
+flat out vec4 v_extra;
+
+#ifndef IMPOSTOR
 in vec3 in_position;
 in vec3 in_normal;
 in vec4 in_tangent;
@@ -8,16 +24,6 @@ in vec2 in_uv;
 #ifdef TERRAIN
 in vec3 in_color;
 #endif
-// per instance: world_from_object, column by column (y rotation, uniform scale, translation)
-in vec4 i_m0;
-in vec4 i_m1;
-in vec4 i_m2;
-in vec4 i_m3;
-
-uniform mat4 u_view_proj;
-uniform mat4 u_view;
-uniform bool u_use_indirect;
-
 centroid out vec3 v_world;
 centroid out vec3 v_normal;
 centroid out vec4 v_tangent;
@@ -26,9 +32,14 @@ centroid out vec3 v_e0;
 centroid out vec3 v_e1;
 centroid out vec3 v_color;
 centroid out float v_view_depth;
+#endif
 
 void main() {
-    mat4 m = mat4(i_m0, i_m1, i_m2, i_m3);
+    mat4 m = instance_matrix();
+    v_extra = i_extra;
+#ifdef IMPOSTOR
+    vec4 wp = impostor_vertex(m, u_eye);
+#else
     vec4 wp = m * vec4(in_position, 1.0);
     // rotation times uniform scale: normals transform like directions, then renormalise
     mat3 nm = mat3(m);
@@ -42,12 +53,14 @@ void main() {
 #else
     v_color = vec3(1.0);
 #endif
+    v_e0 = vec3(0.0);
+    v_e1 = vec3(0.0);
+#ifndef DEPTH_ONLY
     if (u_use_indirect) {
-        prt_irradiance(gl_VertexID + u_vertex_offset, gl_InstanceID + u_instance_base, v_e0, v_e1);
-    } else {
-        v_e0 = vec3(0.0);
-        v_e1 = vec3(0.0);
+        prt_irradiance(gl_VertexID + u_vertex_offset, instance_index(), v_e0, v_e1);
     }
+#endif
     v_view_depth = -(u_view * wp).z;
+#endif
     gl_Position = u_view_proj * wp;
 }

@@ -48,6 +48,6 @@ void main() {
     float depth = dot(v_pos - u_center, u_view_dir) / u_radius;  // [-1, 1], + towards the camera
     o_albedo = vec4(u_base_color * tex, 1.0);
     o_normal = vec4(n * 0.5 + 0.5, depth * 0.5 + 0.5);
-    o_transmit = vec4(u_transmit * tex, 1.0);
+    o_transmit = vec4(u_transmit, 1.0);  // as the mesh shades it (no texture tint)
 #endif
 }

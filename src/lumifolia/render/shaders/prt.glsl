@@ -10,7 +10,7 @@
 uniform sampler2D u_transfer;
 uniform sampler2D u_env;
 uniform int u_vertex_offset;  // first vertex of this part in the model's concatenation
-uniform int u_instance_base;  // first instance of this draw in the env array
+
 
 void prt_irradiance(int vertex, int instance, out vec3 e0, out vec3 e1) {
     e0 = vec3(0.0);

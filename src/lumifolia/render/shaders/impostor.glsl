@@ -1,0 +1,148 @@
+// Octahedral impostor (lumifolia.lod.impostor): a camera- (or sun-) facing billboard of the
+// instance's bounding sphere; the fragment blends the 4 captured views nearest to the view
+// direction in the instance's object frame (hemi-octahedral grid), reconstructs the baked
+// surface point (depth atlas) and returns albedo, normal, transmittance and, with the
+// per-texel PRT transfer, the irradiance on both sides from the instance's environment.
+uniform int u_ortho;            // 1: every ray has direction -u_view_dir (shadow pass)
+uniform vec3 u_view_dir;
+uniform vec3 u_imp_center;      // object frame bounding-sphere centre
+uniform float u_imp_radius;     // object frame radius
+uniform int u_grid;             // N (views per side)
+
+vec2 hemi_oct_encode(vec3 d) {
+    d.y = max(d.y, 0.0);
+    d /= (abs(d.x) + abs(d.y) + abs(d.z));
+    return vec2(d.x + d.z, d.x - d.z);
+}
+
+#ifdef IMPOSTOR_VERTEX
+in vec2 in_corner;   // (±1, ±1)
+out vec3 v_world;
+flat out vec3 v_cw;
+flat out mat3 v_rot;
+flat out float v_scale;
+flat out ivec2 v_cell;
+flat out vec2 v_w;
+
+vec4 impostor_vertex(mat4 m, vec3 eye) {
+    float s = length(m[0].xyz);
+    mat3 rot = mat3(m) / s;
+    vec3 c = (m * vec4(u_imp_center, 1.0)).xyz;
+    vec3 v = u_ortho == 1 ? u_view_dir : normalize(eye - c);
+    vec3 upref = abs(v.y) > 0.999 ? vec3(0.0, 0.0, -1.0) : vec3(0.0, 1.0, 0.0);
+    vec3 r = normalize(cross(upref, v));
+    vec3 u = cross(v, r);
+    vec3 p = c + (in_corner.x * r + in_corner.y * u) * (u_imp_radius * s);
+    vec2 g = (hemi_oct_encode(transpose(rot) * v) * 0.5 + 0.5) * float(u_grid - 1);
+    vec2 cell = clamp(floor(g), vec2(0.0), vec2(float(u_grid - 2)));
+    v_cell = ivec2(cell);
+    v_w = clamp(g - cell, 0.0, 1.0);
+    v_world = p;
+    v_cw = c;
+    v_rot = rot;
+    v_scale = s;
+    return vec4(p, 1.0);
+}
+#endif
+
+#ifdef IMPOSTOR_FRAGMENT
+in vec3 v_world;
+flat in vec3 v_cw;
+flat in mat3 v_rot;
+flat in float v_scale;
+flat in ivec2 v_cell;
+flat in vec2 v_w;
+
+uniform vec3 u_frame_dir[64];
+uniform vec3 u_frame_right[64];
+uniform vec3 u_frame_up[64];
+uniform sampler2D u_imp_albedo;
+uniform sampler2D u_imp_normal;
+uniform sampler2D u_imp_transmit;
+uniform sampler2DArray u_imp_transfer;  // [side][kind][k] flattened, 4 per layer
+uniform float u_imp_cutoff;
+
+struct ImpostorHit {
+    vec3 world;      // the baked surface point
+    vec3 normal;     // world, facing the viewer
+    vec3 albedo;
+    vec3 transmit;
+    vec2 uv[4];      // atlas uv of the 4 views and their weights (coverage-weighted)
+    float w[4];
+};
+
+// false: no surface (discard)
+bool impostor_hit(vec3 eye, out ImpostorHit hit) {
+    vec3 q = transpose(v_rot) * (v_world - v_cw) / v_scale;         // object frame, from centre
+    vec3 ray = u_ortho == 1 ? -u_view_dir : normalize(v_world - eye);
+    vec3 d = transpose(v_rot) * ray;
+    vec4 alb = vec4(0.0), tr = vec4(0.0);
+    vec3 nrm = vec3(0.0);
+    float best_w = -1.0, best_depth = 0.0;
+    vec3 best_q = q, best_f = vec3(0.0, 1.0, 0.0);
+    for (int k = 0; k < 4; ++k) {
+        hit.uv[k] = vec2(0.0);
+        hit.w[k] = 0.0;
+        ivec2 ij = v_cell + ivec2(k & 1, k >> 1);
+        float w = ((k & 1) == 1 ? v_w.x : 1.0 - v_w.x) * ((k >> 1) == 1 ? v_w.y : 1.0 - v_w.y);
+        if (w <= 1e-4) continue;
+        int idx = ij.y * u_grid + ij.x;
+        vec3 f = u_frame_dir[idx];
+        // along the ray onto the view's plane through the centre (virtual frame plane)
+        float dn = dot(d, f);
+        vec3 qp = abs(dn) > 1e-3 ? q - d * (dot(q, f) / dn) : q;
+        vec2 st = vec2(dot(qp, u_frame_right[idx]), dot(qp, u_frame_up[idx]))
+            / (2.0 * u_imp_radius) + 0.5;
+        if (any(lessThan(st, vec2(0.0))) || any(greaterThan(st, vec2(1.0)))) continue;
+        vec2 uv = (vec2(ij) + st) / float(u_grid);
+        vec4 a = texture(u_imp_albedo, uv);
+        vec4 n = texture(u_imp_normal, uv);
+        alb += w * a;
+        nrm += w * a.a * (n.rgb / max(a.a, 1e-3) * 2.0 - 1.0);
+        tr += w * texture(u_imp_transmit, uv);
+        hit.uv[k] = uv;
+        hit.w[k] = w * a.a;
+        if (w * a.a > best_w) {
+            best_w = w * a.a;
+            best_depth = n.a / max(a.a, 1e-3) * 2.0 - 1.0;
+            best_q = qp;
+            best_f = f;
+        }
+    }
+    if (alb.a < u_imp_cutoff) return false;
+    float sw = hit.w[0] + hit.w[1] + hit.w[2] + hit.w[3];
+    for (int k = 0; k < 4; ++k) hit.w[k] /= max(sw, 1e-6);
+    vec3 obj = best_q + best_f * best_depth * u_imp_radius;
+    hit.world = v_cw + v_rot * (obj * v_scale);
+    hit.normal = normalize(v_rot * (nrm / max(alb.a, 1e-4)));
+    hit.albedo = alb.rgb / alb.a;
+    hit.transmit = tr.rgb / max(tr.a, 1e-4);
+    return true;
+}
+
+// Irradiance on the side seen (e0) and the other (e1): E = shadowed·L_res + inter·L_tot,
+// IMP_TN ≤ IMP_STRIDE = 9 coefficients (order 3) of the instance's object-frame environment (prt.glsl
+// layout). The transfer layers are blended over the 4 views with the albedo's weights.
+void impostor_irradiance(ImpostorHit hit, int instance, out vec3 e0, out vec3 e1) {
+    vec4 t[IMP_LAYERS];
+    for (int layer = 0; layer < IMP_LAYERS; ++layer) {
+        t[layer] = vec4(0.0);
+        for (int k = 0; k < 4; ++k) {
+            if (hit.w[k] > 0.0)
+                t[layer] += hit.w[k] * texture(u_imp_transfer, vec3(hit.uv[k], float(layer)));
+        }
+    }
+    e0 = vec3(0.0);
+    e1 = vec3(0.0);
+    ivec2 eb = flat_coord(u_env, instance * 2 * SH_N);
+    for (int k = 0; k < IMP_TN; ++k) {
+        vec3 l_res = texelFetch(u_env, eb + ivec2(k, 0), 0).rgb;
+        vec3 l_tot = texelFetch(u_env, eb + ivec2(SH_N + k, 0), 0).rgb;
+        int q0 = k, q1 = IMP_STRIDE + k, q2 = 2 * IMP_STRIDE + k, q3 = 3 * IMP_STRIDE + k;
+        e0 += t[q0 / 4][q0 % 4] * l_res + t[q1 / 4][q1 % 4] * l_tot;
+        e1 += t[q2 / 4][q2 % 4] * l_res + t[q3 / 4][q3 % 4] * l_tot;
+    }
+    e0 = max(e0, vec3(0.0));
+    e1 = max(e1, vec3(0.0));
+}
+#endif
