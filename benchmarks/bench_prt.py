@@ -428,6 +428,143 @@ def bench_levels(names=LEVEL_MODELS, samples: int = 1024, order: int = 5) -> dic
     return out
 
 
+def _leaf_points(mesh, n: int, rng) -> tuple[np.ndarray, ...]:
+    """n random points on opaque texels of the leaf faces (area-weighted): face, barycentrics,
+    position, unit face normal (oriented like the vertex normals)."""
+    from lumifolia.transfer.geometry import is_two_sided
+
+    two_f = np.array([is_two_sided(m) for m in mesh.materials])[mesh.face_material]
+    faces = np.flatnonzero(two_f)
+    tri = mesh.positions[mesh.faces[faces]].astype(np.float64)
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    out_f, out_b = [], []
+    got = 0
+    while got < n:
+        f = rng.choice(faces, size=4 * n, p=area / area.sum())
+        r1, r2 = rng.random(4 * n), rng.random(4 * n)
+        sq = np.sqrt(r1)
+        b = np.stack([1 - sq, sq * (1 - r2), sq * r2], 1)
+        uv = np.einsum("pk,pkj->pj", b, mesh.uvs[mesh.faces[f]].astype(np.float64))
+        keep = np.ones(f.size, bool)
+        for i, m in enumerate(mesh.materials):  # the alpha test of the transfer (nearest texel)
+            tex = m.color_texture
+            sel = mesh.face_material[f] == i
+            if m.alpha_mode in ("MASK", "BLEND") and tex is not None and tex.shape[-1] == 4:
+                h, w = tex.shape[:2]
+                u = uv[sel] - np.floor(uv[sel])
+                col = np.minimum((u[:, 0] * w).astype(int), w - 1)
+                row = np.minimum((u[:, 1] * h).astype(int), h - 1)
+                keep[sel] = tex[row, col, 3] >= m.alpha_cutoff
+        out_f.append(f[keep])
+        out_b.append(b[keep])
+        got += int(keep.sum())
+    f, b = np.concatenate(out_f)[:n], np.concatenate(out_b)[:n]
+    p = np.einsum("pk,pkj->pj", b, mesh.positions[mesh.faces[f]].astype(np.float64))
+    return f, b, p, mesh.face_normals[f].astype(np.float64)
+
+
+def bench_volume(
+    names=("quaternius_birch_1", "quaternius_tree_3", "euro_beech"),
+    points: int = 1500,
+    rays: int = 1024,
+    resolution: int = 32,
+) -> dict:
+    """Sky irradiance at random leaf points inside real crowns: brute-force Monte Carlo (truth)
+    against (a) per-vertex transfer interpolated across the card, (b) the volume alone
+    (cosine visibility × open-sky irradiance) and (c) per-vertex × the volume's ratio
+    A(p)/A_vertices(p). Residual sky (the sun is the shadow map's), order 5."""  # fmt: skip
+    from lumifolia import sh
+    from lumifolia.transfer import run_transfer
+    from lumifolia.transfer.directions import fibonacci_sphere, random_rotations
+    from lumifolia.transfer.geometry import flatten
+    from lumifolia.transfer.measure import LUMINANCE, sky_coefficients
+    from lumifolia.transfer.raycast import caster_for_mesh
+    from lumifolia.transfer.volume import compute_volume
+
+    order = 5
+    skies = {n: sky_coefficients(SKIES / n, order)[0] @ LUMINANCE for n in SKY_FILES}
+    out: dict = {"points": points, "rays": rays, "resolution": resolution, "skies": SKY_FILES}
+    out["load_start"] = os.getloadavg()[0]
+    rng = np.random.default_rng(7)
+    for name in names:
+        m = load_bench_model(name)
+        mesh = flatten(m)
+        caster = caster_for_mesh(mesh)
+        t = time.perf_counter()
+        tr = run_transfer(m, order=order, samples=1024, bounces=0, use_cache=False, progress=False)
+        t_vertex = time.perf_counter() - t
+        t = time.perf_counter()
+        vol = compute_volume(m, resolution, order=3, samples=256, use_cache=False, progress=False)
+        t_volume = time.perf_counter() - t
+        f, b, p, n = _leaf_points(mesh, points, rng)
+        base = fibonacci_sphere(rays)
+        rot = random_rotations(points, 11)
+        d = np.einsum("pij,kj->pki", rot, base)  # (P, K, 3)
+        eps = 1e-4 * mesh.scale
+        side_rows = {}
+        for side, sgn in ((0, 1.0), (1, -1.0)):
+            ns = sgn * n
+            o = np.repeat(p + eps * ns, rays, axis=0)
+            dd = d.reshape(-1, 3)
+            cos = np.einsum("pkj,pj->pk", d, ns)
+            up = (cos > 0).reshape(-1)
+            vis = np.zeros(o.shape[0], bool)
+            vis[up] = caster.intersect(o[up], dd[up]).prim < 0
+            w = np.where(cos > 0, cos, 0.0) * vis.reshape(points, rays) * (4 * np.pi / rays)
+            ao_true = w.sum(axis=1) / np.pi
+            y = sh.eval_basis(dd, order).reshape(points, rays, -1)
+            proj = np.einsum("pk,pkj->pj", w, y)  # the point's true transfer (shadowed)
+            a_p = vol.cosine_visibility(p, ns)
+            vn = mesh.normals[mesh.faces[f]].astype(np.float64) * sgn  # (P, 3, 3)
+            vpos = mesh.positions[mesh.faces[f]].astype(np.float64)
+            a_v = vol.cosine_visibility(vpos.reshape(-1, 3), vn.reshape(-1, 3)).reshape(points, 3)
+            a_vi = np.einsum("pk,pk->p", b, a_v)
+            # The vertex's side matching this side of the face (vertex normals agree with it).
+            t_v = tr.transfer.shadowed[mesh.faces[f], side].astype(np.float64)  # (P, 3, n²)
+            t_i = np.einsum("pk,pkj->pj", b, t_v)
+            open_c = sh.clamped_cosine_coeffs(ns, order)
+            rows = {}
+            for sky, lum in skies.items():
+                e_true = proj @ lum
+                e_vert = t_i @ lum
+                e_open = open_c @ lum
+                preds = {
+                    "vertex": e_vert,
+                    "volume": np.clip(a_p, 0, None) * e_open,
+                    "vertex_x_ratio": e_vert * np.clip(a_p, 0, None) / np.maximum(a_vi, 0.02),
+                }
+                groups = {"all": np.ones(points, bool)}
+                q1, q2 = np.quantile(ao_true, [1 / 3, 2 / 3])
+                groups["shaded (AO lowest third)"] = ao_true <= q1
+                groups["sunlit (AO top third)"] = ao_true >= q2
+                res = {}
+                for g, sel in groups.items():
+                    mt = e_true[sel].mean()
+                    et = e_true[sel]
+                    res[g] = {
+                        "true_mean": float(mt),
+                        **{
+                            k: {
+                                "mean_ratio": float(v[sel].mean() / mt),
+                                "rel_rms": float(np.sqrt(np.mean((v[sel] - et) ** 2)) / mt),
+                            }
+                            for k, v in preds.items()
+                        },
+                    }
+                rows[sky] = res
+            side_rows[f"side{side}"] = {"ao_true_mean": float(ao_true.mean()), "skies": rows}
+        out[name] = {
+            "vertices": m.n_vertices,
+            "seconds_vertex_transfer_1024": t_vertex,
+            "seconds_volume": t_volume,
+            "volume_bytes_float16": int(sum(x.nbytes for x in vol.texture_slices())),
+            **side_rows,
+        }
+        print(name, json.dumps(out[name])[:3000], file=sys.stderr)
+    out["load_end"] = os.getloadavg()[0]
+    return out
+
+
 def _plain(name: str):
     from lumifolia.plants import build_species
 
@@ -444,7 +581,7 @@ def main() -> None:
         "part",
         nargs="?",
         default="all",
-        choices=("main", "orders", "compression", "models", "levels", "all"),
+        choices=("main", "orders", "compression", "models", "levels", "volume", "all"),
     )
     ap.add_argument("--models", default=",".join(MODELS), help="models: comma-separated names")
     ap.add_argument("--levels-models", action="store_true", help="levels: use --models")
@@ -465,8 +602,14 @@ def main() -> None:
         print(json.dumps(res["main"], indent=1), file=sys.stderr)
     if args.part in ("models", "all"):
         res["models"] = bench_models(args.models.split(","), args.old)
+    if args.part in ("volume", "all"):
+        res["volume"] = bench_volume(
+            args.models.split(",") if args.levels_models else ("quaternius_birch_1",)
+        )
     if args.part in ("levels", "all"):
-        res["levels"] = bench_levels(args.models.split(",") if args.levels_models else LEVEL_MODELS)
+        res["levels"] = bench_levels(
+            args.models.split(",") if args.levels_models else LEVEL_MODELS, samples=args.samples
+        )
     if args.part in ("orders", "all"):
         res["orders"] = bench_orders()
         print(json.dumps(res["orders"], indent=1), file=sys.stderr)
