@@ -986,6 +986,63 @@ def make_corpus(root: str | Path) -> list[Case]:
                 area="plants",
             )
 
+    # bake / compare / lod: bad scenes, caches and numbers refused before long work
+    add(
+        "bake/scene missing",
+        ["bake", sc / "nope.toml", "--json"],
+        mention=[sc / "nope.toml"],
+        area="bake",
+    )
+    add(
+        "bake/scene NaN size",
+        ["bake", sc / "nan.toml", "--json"],
+        mention=[sc / "nan.toml"],
+        area="bake",
+    )
+    add(
+        "bake/cache folder is a file",
+        ["bake", scene, "--quality", "draft", "--cache-dir", root / "blocker", "--json"],
+        mention=[root / "blocker"],
+        area="bake",
+    )
+    for opt, values in (
+        ("--spp", ("nan", "0", "-1", "1e12")),
+        ("--width", ("nan", "0", "100000")),
+        ("--max-depth", ("nan", "-1")),
+    ):
+        for v in values:
+            add(
+                f"option/compare {opt} {v}",
+                ["compare", scene, opt, v, "--out-dir", root / "out" / "cmp", "--json"],
+                mention=[opt],
+                area="reference",
+            )
+    add(
+        "option/compare out-dir under a file",
+        [
+            "compare",
+            scene,
+            "--width",
+            "16",
+            "--height",
+            "12",
+            "--spp",
+            "4",
+            "--out-dir",
+            root / "blocker" / "cmp",
+            "--json",
+        ],
+        mention=[root / "blocker"],
+        area="reference",
+    )
+    for v in ("nan", "0", "-8", "100000"):
+        add(
+            f"option/lod check --size {v}",
+            ["lod", "check", "grass", "--size", v, "--json"],
+            mention=["--size"],
+            area="lod",
+        )
+
     manifest = root / "cases.json"
     manifest.write_text(json.dumps([asdict(c) for c in cases], indent=1))
     names = [c.name for c in cases]

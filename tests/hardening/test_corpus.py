@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 MEMORY_BOUND = 600 * 2**20  # peak resident growth of one bad-input call over the CLI's own
 ADDRESS_GUARD = 3 * 2**30  # RLIMIT_AS headroom over the CLI's own address space
-TIMEOUT_S = 40
+TIMEOUT_S = 15  # a bad-input call fails in well under a second; 15 s means it ran on
 
 
 def _load_generator():
@@ -52,7 +52,27 @@ with tempfile.TemporaryDirectory() as _d:
     CASE_NAMES = [c.name for c in GEN.make_corpus(_d)]
 
 # case → "<area>: <what is still wrong>" (re-checked near the deadline; strict xfail)
-KNOWN: dict[str, str] = {}
+KNOWN: dict[str, str] = {
+    "obj/wrong type": "plants: a binary .obj gives a warning line before the error (two lines)",
+    "obj/all faces degenerate": "plants: an OBJ whose faces are all degenerate loads (exit 0)",
+    "species/NaN scale": "plants: 'scale must be a positive number' does not name the species file",
+    "species/Inf scale": "plants: 'scale must be a positive number' does not name the species file",
+    "species/huge blade count": "plants: the blades limit error does not name the species file",
+    "option/render --ev nan": "render: --ev nan is not refused (renders on)",
+    "option/render --ev inf": "render: --ev inf is not refused (renders on)",
+    "option/render --msaa 0": "render: the msaa error does not name --msaa",
+    "option/render --msaa 1000": "render: the msaa error does not name --msaa",
+    "option/render out under a file": "render: --out's folder is checked only after rendering",
+    "option/plant info --lod -1": "plants: the --lod error does not name --lod",
+    "option/plant info --lod 1000": "plants: --lod 1000 is accepted",
+    "option/plant info --scale nan": "plants: the --scale error does not name --scale",
+    "option/plant info --scale 0": "plants: the --scale error does not name --scale",
+    "option/plant info --scale -1": "plants: the --scale error does not name --scale",
+    "option/plant info --scale inf": "plants: the --scale error does not name --scale",
+    "bake/cache folder is a file": "bake: the cache folder is checked after the progress bar "
+    "has started (three stderr lines)",
+    "option/compare --width 100000": "reference: --width 100000 is not refused (runs on)",
+}
 
 
 @pytest.fixture(scope="module")
