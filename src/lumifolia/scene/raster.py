@@ -242,6 +242,10 @@ def _band(src, index: int = 1):
     return rasterio.band(src, index)
 
 
+def _pow2(n: float) -> int:
+    return 1 << max(int(math.ceil(math.log2(max(n, 2)))), 1)
+
+
 def raster_crs(path: str | Path) -> str | None:
     with open_raster(path) as src:
         return _crs_string(src.crs) if src.crs is not None else None
@@ -297,8 +301,9 @@ def drape(
             res = max(res, spacing / 8.0, max(east - west, north - south) / MAX_DRAPE_SIDE)
         else:
             res = float(texture_resolution)
-        w = max(int(math.ceil((east - west) / res)), 2)
-        h = max(int(math.ceil((north - south) / res)), 2)
+        # powers of two: the renderer builds GPU mipmaps by halving (odd sizes do not halve)
+        w = _pow2(math.ceil((east - west) / res))
+        h = _pow2(math.ceil((north - south) / res))
         check_limit("texture_pixels", w * h, f"{path} (draped at {res:g} m per texel)")
         # (rasterio's from_bounds warns inside affine; the same transform written out)
         dst_t = Affine((east - west) / w, 0.0, west, 0.0, -(north - south) / h, north)
@@ -374,7 +379,7 @@ def drape(
                 "file": str(path),
                 "crs": _crs_string(src.crs),
                 "texture": [h, w],
-                "texel_m": res,
+                "texel_m": [(east - west) / w, (north - south) / h],
                 "covered_fraction": float(covered.mean()),
             }
         )
