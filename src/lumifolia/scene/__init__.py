@@ -2,15 +2,18 @@
 
 load_scene(path) -> Scene        validated scene file (errors name field and line)
 default_scene() -> Scene         the built-in meadow under the shipped real sky
-shipped_scene_path(name)         "meadow", "forest_100k", "grove"
+shipped_scene_path(name)         "meadow", "meadow_100k", "grove"
+GIS in: scene/raster.py (rasterio DEMs and drapes), scene/tables.py (bounded table and GIS
+point readers), scene/survey.py ([[instances.survey]]); Terrain.geo is a GeoRef.
 """
 
 from __future__ import annotations
 
-from lumifolia.scene.types import Camera, PlacedSpecies, Scene, Terrain
+from lumifolia.scene.types import Camera, GeoRef, PlacedSpecies, Scene, Terrain
 
 __all__ = [
     "Camera",
+    "GeoRef",
     "PlacedSpecies",
     "Scene",
     "Terrain",
