@@ -63,11 +63,12 @@ def test_grey_ramp_stays_neutral_monotone_and_black_is_black(display):
 
 def test_middle_grey_lands_in_the_middle_of_the_display():
     # 0.18 scene grey: ACES fit 0.267, AgX 0.215 (Filament's published curve: sRGB ≈ 0.50),
-    # PBR Neutral 0.14 (0.18 − F90 offset, 0.04: the spec's toe).
+    # PBR Neutral half a stop up: 0.18·√2 − F90 (0.04, the spec's toe) = 0.2146, AgX's grey.
     g = np.full((1, 3), 0.18)
     np.testing.assert_allclose(T.display_curve(g, "aces")[0, 0], 0.2669, atol=1e-3)
     np.testing.assert_allclose(T.display_curve(g, "agx")[0, 0], 0.2148, atol=1e-3)
-    np.testing.assert_allclose(T.display_curve(g, "neutral")[0, 0], 0.14, atol=1e-9)
+    np.testing.assert_allclose(T.display_curve(g, "neutral")[0, 0], 0.18 * 2**0.5 - 0.04, atol=1e-9)
+    np.testing.assert_allclose(T.pbr_neutral(g)[0, 0], 0.14, atol=1e-9)  # the spec's own
     assert abs(T.srgb_encode(T.display_curve(g, "agx"))[0, 0] - 0.5) < 0.02
 
 
@@ -79,7 +80,7 @@ def test_neutral_is_the_identity_below_compression_after_its_offset():
 
 # The sky's deep blue (kloofendal: linear b/r ≈ 7), a foliage green and bark, from dim to
 # four stops over white. The old fit rotates the blue by up to 44° in Oklab (towards cyan);
-# AgX keeps every case within 18°, PBR Neutral within 11°.
+# AgX keeps every case within 18°, PBR Neutral (as applied, half a stop up) within 12°.
 CASES = {
     "sky_blue": [0.09, 0.22, 0.63],
     "deep_blue": [0.05, 0.15, 0.6],
@@ -95,7 +96,7 @@ def test_hue_is_kept_where_the_aces_fit_turns_it(name):
     neutral = np.abs(hue_shift("neutral", CASES[name], SCALES)).max()
     aces = np.abs(hue_shift("aces", CASES[name], SCALES)).max()
     assert agx <= 18.0, agx
-    assert neutral <= 11.0, neutral
+    assert neutral <= 12.0, neutral
     assert aces > 1.2 * max(agx, neutral) or aces > 12.0  # the old fit is worse every time
     if "blue" in name:
         assert aces >= 35.0  # the reported cyan shift, measured

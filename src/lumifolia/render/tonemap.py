@@ -12,6 +12,7 @@
     channels) with a mild push towards white. Chosen by looking at the shipped skies and
     rendered scenes (docs/look.md, docs/figures/look_display_transforms.png): the sky stays
     blue with its gradation, bark stays brown, greens keep their hue; AgX looked hazy.
+    Applied half a stop up (:data:`NEUTRAL_EXPOSURE`), so mid-grey lands where AgX puts it.
   * ``"agx"``: Troy Sobotka's AgX as in Filament's ``AgxToneMapper`` (no look) and
     Blender 4 / three.js: Rec.709 → Rec.2020, the inset matrix (primaries pulled towards
     white, so saturated colours desaturate towards white instead of clipping per channel),
@@ -89,6 +90,11 @@ AGX_POLY = (-17.86, 78.01, -126.7, 92.06, -28.72, 4.361, -0.1718, 0.002857)
 # Combined matrices the GLSL applies (so both sides do the same two products).
 AGX_IN = AGX_INSET @ REC709_TO_REC2020
 
+# The default applies PBR Neutral half a stop up: scene mid-grey 0.18 then displays at 0.215
+# (sRGB 0.50), where AgX and Filament put it; at the spec's own placement (0.14, sRGB 0.41)
+# every frame looked half a stop darker than with the old fit (docs/look.md). Exposure only:
+# the curve itself is the spec's.
+NEUTRAL_EXPOSURE = 2.0**0.5
 NEUTRAL_F90 = 0.04
 NEUTRAL_KS = 0.8 - NEUTRAL_F90
 NEUTRAL_KD = 0.15
@@ -164,7 +170,7 @@ def display_curve(x: np.ndarray, display: str | None = None) -> np.ndarray:
         return aces_narkowicz(x)
     if name == "agx":
         return agx(x)
-    return pbr_neutral(x)
+    return pbr_neutral(np.asarray(x, np.float64) * NEUTRAL_EXPOSURE)
 
 
 def srgb_encode(c: np.ndarray) -> np.ndarray:

@@ -73,13 +73,16 @@ vec3 pbr_neutral(vec3 c) {
     return clamp(c * (pn / p) * g + vec3(pn * (1.0 - g)), 0.0, 1.0);
 }
 
+// Half a stop up for the default (tonemap.py NEUTRAL_EXPOSURE): mid-grey 0.18 -> 0.215.
+const float NEUTRAL_EXPOSURE = 1.4142135624;
+
 vec3 display_curve(vec3 x) {
 #if DISPLAY_TRANSFORM == DISPLAY_ACES
     return aces_narkowicz(x);
 #elif DISPLAY_TRANSFORM == DISPLAY_AGX
     return agx_sobotka(x);
 #else
-    return pbr_neutral(x);
+    return pbr_neutral(x * NEUTRAL_EXPOSURE);
 #endif
 }
 
