@@ -1,6 +1,6 @@
 """Benchmark: procedural species, importers, simplification, normal maps, tangents, export.
 
-    python benchmarks/bench_plants.py [--repeats 3]
+    python benchmarks/bench_plants.py [--repeats 3] [--only bark|info|all]
 
 Prints Markdown tables (median of the repeats, wall-clock seconds) for the "Plants"
 section of docs/benchmarks.md. Measures, asserts nothing.
@@ -42,17 +42,113 @@ def timed(fn, repeats: int):
     return statistics.median(times), out
 
 
+_SAMPLES = np.array(
+    [[1 / 3, 1 / 3, 1 / 3], [2 / 3, 1 / 6, 1 / 6], [1 / 6, 2 / 3, 1 / 6], [1 / 6, 1 / 6, 2 / 3]]
+)
+
+
+def texture_space_error(orig, simp) -> np.ndarray:
+    """Distance from points on the simplified surface to where their UV lies on the original
+    (∞: no original triangle has that UV, i.e. smeared off the texture). As in
+    tests/plants/test_plants_simplify.py."""
+    ps = np.einsum("bk,fkc->fbc", _SAMPLES, simp.positions[simp.faces].astype(float))
+    us = np.einsum("bk,fkc->fbc", _SAMPLES, simp.uvs[simp.faces].astype(float))
+    ps, us = ps.reshape(-1, 3), us.reshape(-1, 2)
+    if len(ps) > 3000:  # a fixed subsample: the beech's 13.6k triangles × 27k samples is slow
+        pick = np.random.default_rng(0).choice(len(ps), 3000, replace=False)
+        ps, us = ps[pick], us[pick]
+    ou, op = orig.uvs[orig.faces].astype(float), orig.positions[orig.faces].astype(float)
+    a, v0, v1 = ou[:, 0], ou[:, 1] - ou[:, 0], ou[:, 2] - ou[:, 0]
+    den = v0[:, 0] * v1[:, 1] - v1[:, 0] * v0[:, 1]
+    good = np.abs(den) > 1e-14
+    den = np.where(good, den, 1.0)
+    err = np.full(len(us), np.inf)
+    for i in range(0, len(us), 200):
+        w = us[i : i + 200, None, :] - a[None]
+        l1 = (w[..., 0] * v1[None, :, 1] - v1[None, :, 0] * w[..., 1]) / den
+        l2 = (v0[None, :, 0] * w[..., 1] - w[..., 0] * v0[None, :, 1]) / den
+        l0 = 1 - l1 - l2
+        inside = good[None] & (l0 >= -1e-6) & (l1 >= -1e-6) & (l2 >= -1e-6)
+        P = (
+            l0[..., None] * op[None, :, 0]
+            + l1[..., None] * op[None, :, 1]
+            + l2[..., None] * op[None, :, 2]
+        )
+        d = np.where(inside, np.linalg.norm(P - ps[i : i + 200, None, :], axis=2), np.inf)
+        err[i : i + 200] = d.min(axis=1)
+    return err
+
+
+def bark_table(r: int) -> None:
+    """Quadric (fast-simplification, seams kept) against vertex clustering, side by side."""
+    import sys
+
+    mod = sys.modules["lumifolia.plants.simplify"]
+    print(
+        "| bark part | level | target | quadric: triangles / s / median tex err / off-texture "
+        "| clustering: triangles / s / median tex err / off-texture |"
+    )
+    print("|---|---|---|---|---|")
+    for name in ["quaternius_tree_3", "quaternius_birch_1", "euro_beech"]:
+        m = load_plant(name, data_root=DATA)
+        p = [q for q in m.parts if q.material.kind == "bark"][0]
+        ext = float(np.ptp(p.positions, axis=0).max())
+        for level in (1, 2, 3):
+            cells = []
+            for way in ("quadric", "cluster"):
+                orig = mod.quadric_decimate
+                if way == "cluster":
+                    mod.quadric_decimate = lambda *a: None
+                try:
+                    t, s = timed(lambda p=p, lv=level: mod.cluster_decimate(p, 0.5**lv), r)
+                finally:
+                    mod.quadric_decimate = orig
+                e = texture_space_error(p, s) / ext
+                fin = e[np.isfinite(e)]
+                cells.append(
+                    f"{s.n_triangles} / {t:.3f} / {np.median(fin) * 100:.2f} % / "
+                    f"{np.mean(~np.isfinite(e)) * 100:.1f} %"
+                )
+            print(
+                f"| {name} {p.material.name} ({p.n_triangles}) | {level} | "
+                f"{int(p.n_triangles * 0.5**level)} | {cells[0]} | {cells[1]} |"
+            )
+
+
+def info_table(r: int) -> None:
+    """`plant info`'s new work: opaque_fraction (rasterised) and the glTF reader."""
+    from lumifolia.plants.commands import model_info
+
+    print("| model | load s | plant info s (opaque_fraction rasterised) | leaf opaque_fraction |")
+    print("|---|---|---|---|")
+    model_info(load_plant("grass"))  # JIT the rasteriser once
+    for name in FILES:
+        t, m = timed(lambda n=name: load_plant(n, data_root=DATA), r)
+        ti, d = timed(lambda m=m: model_info(m), r)
+        leaf = [x for x in d["materials"] if x["kind"] == "leaf"][0]
+        print(f"| {name} | {t:.2f} | {ti:.3f} | {leaf['opaque_fraction']:.4f} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--only", choices=["bark", "info", "all"], default="all")
     args = ap.parse_args()
     r = args.repeats
     warnings.simplefilter("ignore")
+    if args.only in ("bark", "all"):
+        bark_table(r)
+    if args.only in ("info", "all"):
+        info_table(r)
+    if args.only != "all":
+        return
     build_species("grass")  # warm imports and texture caches
     load_plant(DATA / "plants/quaternius/OBJ/Pine_1.obj")
 
-    print("| species | triangles (bark + leaves) | leaf area m² (quads / opaque) | build s | "
-          "export .glb s |")
+    print(
+        "| species | triangles (bark + leaves) | leaf area m² (quads / opaque) | build s | "
+        "export .glb s |"
+    )
     print("|---|---|---|---|---|")
     models = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -61,8 +157,10 @@ def main() -> None:
             models[name] = m
             te, _ = timed(lambda m=m: export_gltf(m, Path(tmp) / "x.glb"), 1)
             split = " + ".join(str(p.n_triangles) for p in m.parts)
-            print(f"| {name} | {m.n_triangles} ({split}) | {leaf_area(m):.1f} / "
-                  f"{leaf_area(m, opaque=True):.1f} | {t:.2f} | {te:.2f} |")
+            print(
+                f"| {name} | {m.n_triangles} ({split}) | {leaf_area(m):.1f} / "
+                f"{leaf_area(m, opaque=True):.1f} | {t:.2f} | {te:.2f} |"
+            )
 
     print("\n| file | triangles | load s |")
     print("|---|---|---|")
@@ -71,8 +169,10 @@ def main() -> None:
         models[name] = m
         print(f"| {name} | {m.n_triangles} | {t:.2f} |")
 
-    print("\n| model | level: triangles (leaf area kept: geometric / opaque) | "
-          "simplify s (level 1..3) |")
+    print(
+        "\n| model | level: triangles (leaf area kept: geometric / opaque) | "
+        "simplify s (level 1..3) |"
+    )
     print("|---|---|---|")
     for name in ["broadleaf", "conifer", "shrub", "grass", "quaternius_tree_3", "euro_beech"]:
         m = models[name]
@@ -81,8 +181,10 @@ def main() -> None:
         for level in (1, 2, 3):
             t, s = timed(lambda lv=level, m=m: simplify(m, lv), 1)
             times.append(f"{t:.2f}")
-            cells.append(f"{level}: {s.n_triangles} ({leaf_area(s) / a0:.4f} / "
-                         f"{leaf_area(s, opaque=True) / o0:.3f})")
+            cells.append(
+                f"{level}: {s.n_triangles} ({leaf_area(s) / a0:.4f} / "
+                f"{leaf_area(s, opaque=True) / o0:.3f})"
+            )
         print(f"| {name} | {', '.join(cells)} | {' / '.join(times)} |")
 
     rng = np.random.default_rng(0)
@@ -91,8 +193,10 @@ def main() -> None:
     print(f"\nnormal_map_from_color 512²: {t * 1e3:.1f} ms")
     p = [q for q in models["broadleaf"].parts if q.material.kind == "leaf"][0]
     t, _ = timed(lambda: compute_tangents(p.positions, p.normals, p.uvs, p.faces), r)
-    print(f"compute_tangents: {p.n_triangles} triangles in {t:.3f} s "
-          f"({p.n_triangles / t / 1e6:.2f} M triangles/s)")
+    print(
+        f"compute_tangents: {p.n_triangles} triangles in {t:.3f} s "
+        f"({p.n_triangles / t / 1e6:.2f} M triangles/s)"
+    )
 
 
 if __name__ == "__main__":

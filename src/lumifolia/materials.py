@@ -49,12 +49,14 @@ class Material:
     double_sided: bool = False
     schlick: SchlickParams = field(default_factory=SchlickParams)
     translucency_color: np.ndarray = field(
-        default_factory=lambda: np.array([0.0, 0.0, 0.0], np.float32))
+        default_factory=lambda: np.array([0.0, 0.0, 0.0], np.float32)
+    )
     translucency: float = 0.0
     # Specular tint of the glossy layer (KHR_materials_specular specularColorFactor); the paper's
     # upper layer is white, so this is informational unless a renderer wants it.
     specular_color: np.ndarray = field(
-        default_factory=lambda: np.array([1.0, 1.0, 1.0], np.float32))
+        default_factory=lambda: np.array([1.0, 1.0, 1.0], np.float32)
+    )
     # Where each parameter came from ("file", "guess", "species"), for `plant info` and docs.
     provenance: dict = field(default_factory=dict)
 
@@ -102,15 +104,22 @@ LEAF_TRANSLUCENCY_TINT = np.array([1.05, 1.10, 0.70], np.float32)
 MAX_REFLECT_PLUS_TRANSMIT = 0.95
 
 
-def classify_kind(name: str, alpha_mode: str = "OPAQUE", color_texture: np.ndarray | None = None,
-                  alpha_cutoff: float = 0.5) -> MaterialKind:
+def classify_kind(
+    name: str,
+    alpha_mode: str = "OPAQUE",
+    color_texture: np.ndarray | None = None,
+    alpha_cutoff: float = 0.5,
+) -> MaterialKind:
     """bark | leaf | other, by the rules of :func:`classify_kind_reason`."""
     return classify_kind_reason(name, alpha_mode, color_texture, alpha_cutoff)[0]
 
 
-def classify_kind_reason(name: str, alpha_mode: str = "OPAQUE",
-                         color_texture: np.ndarray | None = None,
-                         alpha_cutoff: float = 0.5) -> tuple[MaterialKind, str]:
+def classify_kind_reason(
+    name: str,
+    alpha_mode: str = "OPAQUE",
+    color_texture: np.ndarray | None = None,
+    alpha_cutoff: float = 0.5,
+) -> tuple[MaterialKind, str]:
     """(bark | leaf | other, why), by these rules in order:
 
     1. the name contains a leaf word (leaf, needle, foliage, grass, ...) → leaf;
@@ -148,8 +157,9 @@ def f0_from_ior(ior: float) -> float:
     return float(((ior - 1.0) / (ior + 1.0)) ** 2)
 
 
-def guess_translucency(albedo: np.ndarray,
-                       strength: float = LEAF_TRANSLUCENCY_STRENGTH) -> tuple[np.ndarray, float]:
+def guess_translucency(
+    albedo: np.ndarray, strength: float = LEAF_TRANSLUCENCY_STRENGTH
+) -> tuple[np.ndarray, float]:
     """Leaf translucency (colour, strength) from its mean albedo.
 
     colour = albedo × LEAF_TRANSLUCENCY_TINT (≤ 1); the strength is lowered if needed so that
@@ -162,8 +172,9 @@ def guess_translucency(albedo: np.ndarray,
     return color, s
 
 
-def finish_material(m: Material, *, kind: MaterialKind | None = None,
-                    translucency_strength: float | None = None) -> Material:
+def finish_material(
+    m: Material, *, kind: MaterialKind | None = None, translucency_strength: float | None = None
+) -> Material:
     """Apply the kind rules to a freshly imported/built material, in place (and return it).
 
     Fills only what the source did not set (see ``m.provenance``): kind, Schlick guesses,
@@ -175,8 +186,9 @@ def finish_material(m: Material, *, kind: MaterialKind | None = None,
         prov["kind"] = prov.get("kind", "species")
         prov.setdefault("kind_reason", f"set to {kind} by the species file")
     elif "kind" not in prov:
-        m.kind, prov["kind_reason"] = classify_kind_reason(m.name, m.alpha_mode, m.color_texture,
-                                                           m.alpha_cutoff)
+        m.kind, prov["kind_reason"] = classify_kind_reason(
+            m.name, m.alpha_mode, m.color_texture, m.alpha_cutoff
+        )
         prov["kind"] = "rule"
     guess = SCHLICK_GUESS[m.kind]
     for key in ("roughness", "isotropy", "f0"):
@@ -189,13 +201,20 @@ def finish_material(m: Material, *, kind: MaterialKind | None = None,
         prov["alpha_mode"] = "BLEND→MASK"
     if m.kind == "leaf":
         m.double_sided = True
-        if m.alpha_mode == "OPAQUE" and m.color_texture is not None \
-                and m.color_texture.shape[-1] == 4 and float(m.color_texture[..., 3].min()) < 0.5:
+        if (
+            m.alpha_mode == "OPAQUE"
+            and m.color_texture is not None
+            and m.color_texture.shape[-1] == 4
+            and float(m.color_texture[..., 3].min()) < 0.5
+        ):
             m.alpha_mode = "MASK"
             prov.setdefault("alpha_mode", "guess (texture has alpha)")
         if "translucency" not in prov:
-            s = (LEAF_TRANSLUCENCY_STRENGTH if translucency_strength is None
-                 else translucency_strength)
+            s = (
+                LEAF_TRANSLUCENCY_STRENGTH
+                if translucency_strength is None
+                else translucency_strength
+            )
             m.translucency_color, m.translucency = guess_translucency(m.mean_albedo, s)
             prov["translucency"] = "guess"
     return m

@@ -17,9 +17,19 @@ TYPES = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
 
 class GltfBuilder:
     def __init__(self):
-        self.doc: dict = {"asset": {"version": "2.0"}, "buffers": [], "bufferViews": [],
-                          "accessors": [], "meshes": [], "nodes": [], "scenes": [{"nodes": []}],
-                          "scene": 0, "materials": [], "textures": [], "images": []}
+        self.doc: dict = {
+            "asset": {"version": "2.0"},
+            "buffers": [],
+            "bufferViews": [],
+            "accessors": [],
+            "meshes": [],
+            "nodes": [],
+            "scenes": [{"nodes": []}],
+            "scene": 0,
+            "materials": [],
+            "textures": [],
+            "images": [],
+        }
         self.blob = bytearray()
 
     def view(self, data: bytes, stride: int | None = None) -> int:
@@ -32,13 +42,16 @@ class GltfBuilder:
         self.doc["bufferViews"].append(bv)
         return len(self.doc["bufferViews"]) - 1
 
-    def accessor(self, a: np.ndarray, ctype: int = FLOAT, normalized: bool = False,
-                 **extra) -> int:
+    def accessor(self, a: np.ndarray, ctype: int = FLOAT, normalized: bool = False, **extra) -> int:
         a = np.asarray(a)
         a2 = a.reshape(a.shape[0], -1)
         dt = {FLOAT: "<f4", UBYTE: "u1", USHORT: "<u2", UINT: "<u4", BYTE: "i1", SHORT: "<i2"}
-        acc = {"bufferView": self.view(a2.astype(dt[ctype]).tobytes()), "componentType": ctype,
-               "count": int(a2.shape[0]), "type": TYPES[a2.shape[1]]}
+        acc = {
+            "bufferView": self.view(a2.astype(dt[ctype]).tobytes()),
+            "componentType": ctype,
+            "count": int(a2.shape[0]),
+            "type": TYPES[a2.shape[1]],
+        }
         if normalized:
             acc["normalized"] = True
         if ctype == FLOAT and a2.shape[1] == 3:
@@ -48,8 +61,14 @@ class GltfBuilder:
         self.doc["accessors"].append(acc)
         return len(self.doc["accessors"]) - 1
 
-    def image(self, rgba: np.ndarray, *, embed: str = "bufferView", uri: str | None = None,
-              folder: Path | None = None) -> int:
+    def image(
+        self,
+        rgba: np.ndarray,
+        *,
+        embed: str = "bufferView",
+        uri: str | None = None,
+        folder: Path | None = None,
+    ) -> int:
         buf = io.BytesIO()
         Image.fromarray(rgba).save(buf, format="PNG")
         png = buf.getvalue()
@@ -69,8 +88,20 @@ class GltfBuilder:
         self.doc["materials"].append(m)
         return len(self.doc["materials"]) - 1
 
-    def mesh(self, positions, indices=None, *, uv0=None, uv1=None, normals=None, material=None,
-             mode=None, index_type=USHORT, matrix=None, **node) -> int:
+    def mesh(
+        self,
+        positions,
+        indices=None,
+        *,
+        uv0=None,
+        uv1=None,
+        normals=None,
+        material=None,
+        mode=None,
+        index_type=USHORT,
+        matrix=None,
+        **node,
+    ) -> int:
         attrs = {"POSITION": self.accessor(np.asarray(positions, np.float32))}
         if normals is not None:
             attrs["NORMAL"] = self.accessor(np.asarray(normals, np.float32))
@@ -107,8 +138,10 @@ class GltfBuilder:
 
     def write_gltf(self, path: Path, bin_name: str = "buf.bin", data_uri: bool = False) -> Path:
         if data_uri:
-            doc = self._finish(uri="data:application/octet-stream;base64,"
-                               + base64.b64encode(bytes(self.blob)).decode())
+            doc = self._finish(
+                uri="data:application/octet-stream;base64,"
+                + base64.b64encode(bytes(self.blob)).decode()
+            )
         else:
             (path.parent / bin_name).write_bytes(bytes(self.blob))
             doc = self._finish(uri=bin_name)

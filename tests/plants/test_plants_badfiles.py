@@ -116,13 +116,16 @@ def test_species_file_with_missing_texture_is_an_error(tmp_path, capsys):
     _cli_fails(capsys, t)
 
 
-@pytest.mark.parametrize("body,match", [
-    ('model = "m.obj"\nspecies = "grass"\n', "exactly one"),
-    ('model = "m.obj"\ncolour = 3\n', "unknown keys"),
-    ('model = "m.obj"\n[materials.Nope]\nkind = "leaf"\n', "does not have"),
-    ('model = "m.obj"\n[materials.Bark]\nroughness = 7\n', "roughness must be in"),
-    ('model = = 3', "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "body,match",
+    [
+        ('model = "m.obj"\nspecies = "grass"\n', "exactly one"),
+        ('model = "m.obj"\ncolour = 3\n', "unknown keys"),
+        ('model = "m.obj"\n[materials.Nope]\nkind = "leaf"\n', "does not have"),
+        ('model = "m.obj"\n[materials.Bark]\nroughness = 7\n', "roughness must be in"),
+        ("model = = 3", "not valid TOML"),
+    ],
+)
 def test_bad_species_files(tmp_path, body, match):
     _obj(tmp_path, QUAD + "usemtl Bark\nf 1/1 2/2 3/3 4/4\n")
     t = tmp_path / "s.toml"
@@ -160,7 +163,8 @@ def test_truncated_gltf_and_missing_buffer(tmp_path, data_root, capsys):
         load_plant(t)
     _cli_fails(capsys, t)
     (tmp_path / "scene.bin").write_bytes(
-        (data_root / "plants/euro_beech/scene.bin").read_bytes()[:1000])
+        (data_root / "plants/euro_beech/scene.bin").read_bytes()[:1000]
+    )
     with pytest.raises(InputFileError, match="truncated buffer"):
         load_plant(t)
 
@@ -174,8 +178,10 @@ def test_bad_options():
 
 def test_species_file_for_a_procedural_species(tmp_path):
     t = tmp_path / "tall_grass.toml"
-    t.write_text('name = "tall_grass"\nspecies = "grass"\nseed = 2\n[params]\nheight = 0.9\n'
-                 '[materials.blades]\nroughness = 0.3\ntranslucency = 0.4\n')
+    t.write_text(
+        'name = "tall_grass"\nspecies = "grass"\nseed = 2\n[params]\nheight = 0.9\n'
+        "[materials.blades]\nroughness = 0.3\ntranslucency = 0.4\n"
+    )
     m = load_plant(t)
     assert m.name == "tall_grass" and 0.6 < m.bounds[1, 1] < 1.0
     mat = m.parts[0].material

@@ -19,8 +19,11 @@ def _roundtrip(model, tmp_path):
     assert [p.material.name for p in back.parts] == [p.material.name for p in model.parts]
     for a, b in zip(model.parts, back.parts):
         ma, mb = a.material, b.material
-        assert (ma.kind, ma.alpha_mode, ma.double_sided) == (mb.kind, mb.alpha_mode,
-                                                              mb.double_sided)
+        assert (ma.kind, ma.alpha_mode, ma.double_sided) == (
+            mb.kind,
+            mb.alpha_mode,
+            mb.double_sided,
+        )
         assert mb.alpha_cutoff == pytest.approx(ma.alpha_cutoff)
         assert mb.schlick.roughness == pytest.approx(ma.schlick.roughness, abs=1e-6)
         assert mb.schlick.f0 == pytest.approx(ma.schlick.f0, abs=1e-6)

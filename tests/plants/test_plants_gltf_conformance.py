@@ -44,8 +44,15 @@ def _textured(tmp_path, info_extra=None, uv1=None, name="m.glb", **mat):
 
 
 def test_alpha_modes(tmp_path):
-    m = _load(_textured(tmp_path, alphaMode="MASK", alphaCutoff=0.3, doubleSided=True,
-                        name="mask.glb")).parts[0].material
+    m = (
+        _load(
+            _textured(
+                tmp_path, alphaMode="MASK", alphaCutoff=0.3, doubleSided=True, name="mask.glb"
+            )
+        )
+        .parts[0]
+        .material
+    )
     assert (m.alpha_mode, m.alpha_cutoff, m.double_sided) == ("MASK", 0.3, True)
     assert (m.color_texture[..., 3] >= 0.3).mean() == 0.5
     m = _load(_textured(tmp_path, alphaMode="MASK", name="d.glb")).parts[0].material
@@ -99,8 +106,11 @@ def test_sparse_accessor(tmp_path):
     acc = b.doc["accessors"][0]
     idx = b.view(np.array([2], "<u2").tobytes())
     val = b.view(np.array([[1, 3, 0]], "<f4").tobytes())
-    acc["sparse"] = {"count": 1, "indices": {"bufferView": idx, "componentType": USHORT},
-                     "values": {"bufferView": val}}
+    acc["sparse"] = {
+        "count": 1,
+        "indices": {"bufferView": idx, "componentType": USHORT},
+        "values": {"bufferView": val},
+    }
     m = _load(b.write_gltf(tmp_path / "sparse.gltf"))
     np.testing.assert_allclose(m.bounds, [[0, 0, 0], [1, 3, 0]])
     # a triangle of zeros with two vertices set sparsely: area 0.5 × 2 × 1
@@ -110,13 +120,17 @@ def test_sparse_accessor(tmp_path):
     del acc["bufferView"]
     idx = b.view(np.array([1, 2], "u1").tobytes())
     val = b.view(np.array([[2, 0, 0], [0, 1, 0]], "<f4").tobytes())
-    acc["sparse"] = {"count": 2, "indices": {"bufferView": idx, "componentType": UBYTE},
-                     "values": {"bufferView": val}}
+    acc["sparse"] = {
+        "count": 2,
+        "indices": {"bufferView": idx, "componentType": UBYTE},
+        "values": {"bufferView": val},
+    }
     with pytest.warns(PlantWarning, match="no UVs"):
         m = _load(b.write_gltf(tmp_path / "zeros.gltf", data_uri=True))
     p = m.parts[0]
-    area = 0.5 * np.linalg.norm(np.cross(p.positions[1] - p.positions[0],
-                                         p.positions[2] - p.positions[0]))
+    area = 0.5 * np.linalg.norm(
+        np.cross(p.positions[1] - p.positions[0], p.positions[2] - p.positions[0])
+    )
     assert area == pytest.approx(1.0)
 
 
@@ -149,12 +163,19 @@ def test_interleaved_strided_accessors(tmp_path):
     view = b.view(inter.tobytes(), stride=20)
     b.doc["accessors"] += [
         {"bufferView": view, "byteOffset": 0, "componentType": FLOAT, "count": 4, "type": "VEC3"},
-        {"bufferView": view, "byteOffset": 12, "componentType": FLOAT, "count": 4,
-         "type": "VEC2"}]
-    b.doc["accessors"].append({"bufferView": b.view(QUAD_IDX.astype("<u2").tobytes()),
-                               "componentType": USHORT, "count": 6, "type": "SCALAR"})
-    b.doc["meshes"].append({"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1},
-                                            "indices": 2}]})
+        {"bufferView": view, "byteOffset": 12, "componentType": FLOAT, "count": 4, "type": "VEC2"},
+    ]
+    b.doc["accessors"].append(
+        {
+            "bufferView": b.view(QUAD_IDX.astype("<u2").tobytes()),
+            "componentType": USHORT,
+            "count": 6,
+            "type": "SCALAR",
+        }
+    )
+    b.doc["meshes"].append(
+        {"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "indices": 2}]}
+    )
     b.doc["nodes"].append({"mesh": 0})
     b.doc["scenes"][0]["nodes"].append(0)
     part = _load(b.write_glb(tmp_path / "i.glb")).parts[0]
@@ -167,9 +188,15 @@ def test_strips_fans_and_node_transforms(tmp_path):
     (translation, 90° about y, scale 2) moves, turns and scales it."""
     b = GltfBuilder()
     b.mesh(QUAD_POS[[0, 1, 3, 2]], None, uv0=QUAD_UV[[0, 1, 3, 2]], mode=5)
-    b.mesh(QUAD_POS, None, uv0=QUAD_UV, mode=6,
-           translation=[5, 0, 0], rotation=[0, np.sin(np.pi / 4), 0, np.cos(np.pi / 4)],
-           scale=[2, 2, 2])
+    b.mesh(
+        QUAD_POS,
+        None,
+        uv0=QUAD_UV,
+        mode=6,
+        translation=[5, 0, 0],
+        rotation=[0, np.sin(np.pi / 4), 0, np.cos(np.pi / 4)],
+        scale=[2, 2, 2],
+    )
     m = _load(b.write_glb(tmp_path / "sf.glb"))
     strip, fan = m.parts
     for p, area, normal in ((strip, 1.0, [0, 0, 1]), (fan, 4.0, [1, 0, 0])):
@@ -177,8 +204,9 @@ def test_strips_fans_and_node_transforms(tmp_path):
         e2 = p.positions[p.faces[:, 2]] - p.positions[p.faces[:, 0]]
         cr = np.cross(e1, e2)
         assert 0.5 * np.linalg.norm(cr, axis=1).sum() == pytest.approx(area)
-        np.testing.assert_allclose(cr / np.linalg.norm(cr, axis=1, keepdims=True),
-                                   np.tile(normal, (2, 1)), atol=1e-6)
+        np.testing.assert_allclose(
+            cr / np.linalg.norm(cr, axis=1, keepdims=True), np.tile(normal, (2, 1)), atol=1e-6
+        )
     np.testing.assert_allclose(fan.positions.min(axis=0), [5, 0, -2], atol=1e-6)
 
 
@@ -191,8 +219,9 @@ def test_embedded_and_external_images(tmp_path, embed):
     tex = b.image(half_alpha_rgba(), embed=embed, uri="textures/leaf map.png", folder=tmp_path)
     if embed == "file":  # URIs are percent-encoded
         b.doc["images"][0]["uri"] = "textures/leaf%20map.png"
-    mi = b.material(name="m", alphaMode="MASK",
-                    pbrMetallicRoughness={"baseColorTexture": {"index": tex}})
+    mi = b.material(
+        name="m", alphaMode="MASK", pbrMetallicRoughness={"baseColorTexture": {"index": tex}}
+    )
     _quad(b, material=mi)
     m = _load(b.write_gltf(tmp_path / "img.gltf")).parts[0].material
     assert m.color_texture.shape == (16, 16, 4)
@@ -205,21 +234,40 @@ def test_embedded_and_external_images(tmp_path, embed):
 def test_khr_material_extensions_mapping(tmp_path):
     b = GltfBuilder()
     mats = [
-        b.material(name="dt", pbrMetallicRoughness={"baseColorFactor": [0.2, 0.4, 0.1, 1],
-                                                    "roughnessFactor": 0.5},
-                   extensions={"KHR_materials_diffuse_transmission": {
-                       "diffuseTransmissionFactor": 0.25,
-                       "diffuseTransmissionColorFactor": [0.5, 0.8, 0.2]}}),
-        b.material(name="vol", pbrMetallicRoughness={"baseColorFactor": [0.5, 0.5, 0.5, 1]},
-                   extensions={"KHR_materials_transmission": {"transmissionFactor": 0.5},
-                               "KHR_materials_volume": {"thicknessFactor": 0.002,
-                                                        "attenuationDistance": 0.001,
-                                                        "attenuationColor": [0.5, 1.0, 0.8]}}),
-        b.material(name="glow", emissiveFactor=[1, 0.5, 0],
-                   extensions={"KHR_materials_emissive_strength": {"emissiveStrength": 4},
-                               "KHR_materials_ior": {"ior": 1.4},
-                               "KHR_materials_specular": {"specularFactor": 0.5,
-                                                          "specularColorFactor": [1, 1, 0.4]}}),
+        b.material(
+            name="dt",
+            pbrMetallicRoughness={"baseColorFactor": [0.2, 0.4, 0.1, 1], "roughnessFactor": 0.5},
+            extensions={
+                "KHR_materials_diffuse_transmission": {
+                    "diffuseTransmissionFactor": 0.25,
+                    "diffuseTransmissionColorFactor": [0.5, 0.8, 0.2],
+                }
+            },
+        ),
+        b.material(
+            name="vol",
+            pbrMetallicRoughness={"baseColorFactor": [0.5, 0.5, 0.5, 1]},
+            extensions={
+                "KHR_materials_transmission": {"transmissionFactor": 0.5},
+                "KHR_materials_volume": {
+                    "thicknessFactor": 0.002,
+                    "attenuationDistance": 0.001,
+                    "attenuationColor": [0.5, 1.0, 0.8],
+                },
+            },
+        ),
+        b.material(
+            name="glow",
+            emissiveFactor=[1, 0.5, 0],
+            extensions={
+                "KHR_materials_emissive_strength": {"emissiveStrength": 4},
+                "KHR_materials_ior": {"ior": 1.4},
+                "KHR_materials_specular": {
+                    "specularFactor": 0.5,
+                    "specularColorFactor": [1, 1, 0.4],
+                },
+            },
+        ),
     ]
     for i, mi in enumerate(mats):
         b.mesh(QUAD_POS + [2 * i, 0, 0], QUAD_IDX, uv0=QUAD_UV, material=mi)
@@ -230,8 +278,7 @@ def test_khr_material_extensions_mapping(tmp_path):
     assert dt.schlick.roughness == pytest.approx(0.5**4)
     assert (dt.base_color + dt.transmittance <= 1).all()  # energy conserved
     # Beer–Lambert: colour × attenuation^(thickness / distance) = base × att²
-    np.testing.assert_allclose(vol.translucency_color, 0.5 * np.array([0.25, 1.0, 0.64]),
-                               rtol=1e-6)
+    np.testing.assert_allclose(vol.translucency_color, 0.5 * np.array([0.25, 1.0, 0.64]), rtol=1e-6)
     assert vol.translucency == 0.5
     f0 = ((1.4 - 1) / 2.4) ** 2
     assert glow.schlick.f0 == pytest.approx(np.mean([f0, f0, 0.4 * f0]) * 0.5)
@@ -248,16 +295,25 @@ def _bad(tmp_path, patch, name):
     return b.write_glb(tmp_path / name)
 
 
-@pytest.mark.parametrize("patch,match", [
-    (lambda d: d["accessors"][0].update(count=400), r"accessor 0 \(mesh 0 primitive 0 POSITION\):"
-     r" 400 elements × stride 12 .* but bufferView 0 has 48"),
-    (lambda d: d["accessors"][2].update(componentType=5124), r"accessor 2 .*unknown "
-     r"componentType 5124"),
-    (lambda d: d["accessors"][0].update(type="VEC7"), r"accessor 0 .*unknown type 'VEC7'"),
-    (lambda d: d["bufferViews"][0].update(byteLength=10**6), r"bufferView 0 .*lies outside"),
-    (lambda d: d["meshes"][0]["primitives"][0].update(indices=42), r"refers to accessor 42"),
-    (lambda d: d["bufferViews"][0].update(byteStride=4), r"byteStride 4 is less than"),
-])
+@pytest.mark.parametrize(
+    "patch,match",
+    [
+        (
+            lambda d: d["accessors"][0].update(count=400),
+            r"accessor 0 \(mesh 0 primitive 0 POSITION\):"
+            r" 400 elements × stride 12 .* but bufferView 0 has 48",
+        ),
+        (
+            lambda d: d["accessors"][2].update(componentType=5124),
+            r"accessor 2 .*unknown "
+            r"componentType 5124",
+        ),
+        (lambda d: d["accessors"][0].update(type="VEC7"), r"accessor 0 .*unknown type 'VEC7'"),
+        (lambda d: d["bufferViews"][0].update(byteLength=10**6), r"bufferView 0 .*lies outside"),
+        (lambda d: d["meshes"][0]["primitives"][0].update(indices=42), r"refers to accessor 42"),
+        (lambda d: d["bufferViews"][0].update(byteStride=4), r"byteStride 4 is less than"),
+    ],
+)
 def test_bad_accessors_name_file_and_accessor(tmp_path, capsys, patch, match):
     p = _bad(tmp_path, patch, "bad.glb")
     with pytest.raises(InputFileError, match=match) as e:
@@ -271,8 +327,11 @@ def test_bad_accessors_name_file_and_accessor(tmp_path, capsys, patch, match):
 def test_index_past_the_vertex_count(tmp_path):
     b = GltfBuilder()
     b.mesh(QUAD_POS, np.array([0, 1, 2, 0, 2, 9]), uv0=QUAD_UV)
-    with pytest.raises(InputFileError, match=r"accessor 2 \(mesh 0 primitive 0 indices\): index 9 "
-                                             r"is past the vertex count 4"):
+    with pytest.raises(
+        InputFileError,
+        match=r"accessor 2 \(mesh 0 primitive 0 indices\): index 9 "
+        r"is past the vertex count 4",
+    ):
         _load(b.write_glb(tmp_path / "i.glb"))
 
 

@@ -38,8 +38,16 @@ def outside(tmp_path):
     return model_dir
 
 
-@pytest.mark.parametrize("ref", ["../secret.png", "ABS", "sub/../../secret.png",
-                                 "http://example.com/leaf.png", "file:///etc/passwd"])
+@pytest.mark.parametrize(
+    "ref",
+    [
+        "../secret.png",
+        "ABS",
+        "sub/../../secret.png",
+        "http://example.com/leaf.png",
+        "file:///etc/passwd",
+    ],
+)
 def test_mtl_references_are_confined(outside, capsys, ref):
     ref = str(outside.parent / "secret.png") if ref == "ABS" else ref
     (outside / "m.mtl").write_text(f"newmtl Leaves\nmap_Kd {ref}\n")
@@ -79,8 +87,9 @@ def test_inside_references_with_dotdot_are_fine(outside):
 def test_gltf_uris_are_confined_and_export_embeds_nothing(outside, capsys, where):
     b = GltfBuilder()
     tex = b.image(half_alpha_rgba(), embed="file", uri="leaf.png", folder=outside)
-    mi = b.material(name="Leaf", alphaMode="MASK",
-                    pbrMetallicRoughness={"baseColorTexture": {"index": tex}})
+    mi = b.material(
+        name="Leaf", alphaMode="MASK", pbrMetallicRoughness={"baseColorTexture": {"index": tex}}
+    )
     b.mesh(QUAD_POS, QUAD_IDX, uv0=QUAD_UV, material=mi)
     if where == "buffer":
         path = b.write_gltf(outside / "m.gltf", bin_name="../buf.bin")
@@ -100,19 +109,26 @@ def test_gltf_uris_are_confined_and_export_embeds_nothing(outside, capsys, where
 def test_texture_pixels_checked_from_the_header(tmp_path, capsys):
     """A PNG whose header claims 40000 × 40000 (1.6 G pixels, 6.4 GB as RGBA) is refused from
     its header: the limit's name and how to raise it, not a decoder failure or memory."""
+
     def chunk(kind, data):
-        return struct.pack(">I", len(data)) + kind + data + struct.pack(
-            ">I", zlib.crc32(kind + data))
-    png = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 40000, 40000, 8, 6, 0,
-                                                             0, 0))
+        return (
+            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        )
+
+    png = b"\x89PNG\r\n\x1a\n" + chunk(
+        b"IHDR", struct.pack(">IIBBBBB", 40000, 40000, 8, 6, 0, 0, 0)
+    )
     png += chunk(b"IDAT", zlib.compress(b"\0" * 100)) + chunk(b"IEND", b"")
     (tmp_path / "huge.png").write_bytes(png)
     (tmp_path / "m.mtl").write_text("newmtl Leaves\nmap_Kd huge.png\n")
     obj = tmp_path / "m.obj"
     obj.write_text("mtllib m.mtl\nusemtl Leaves\n" + QUAD + FACE)
-    with pytest.raises(LimitError, match=r"huge.png \(40000×40000\): 1,600,000,000 pixels of one "
-                                         r"texture image is over the limit.*"
-                                         r"LUMIFOLIA_MAX_TEXTURE_PIXELS"):
+    with pytest.raises(
+        LimitError,
+        match=r"huge.png \(40000×40000\): 1,600,000,000 pixels of one "
+        r"texture image is over the limit.*"
+        r"LUMIFOLIA_MAX_TEXTURE_PIXELS",
+    ):
         load_plant(obj)
     _one_line_error(capsys, ["plant", "info", str(obj)], "huge.png", "TEXTURE_PIXELS")
 
@@ -123,8 +139,9 @@ def test_texture_limit_is_raisable(tmp_path, monkeypatch):
     obj = tmp_path / "m.obj"
     obj.write_text("mtllib m.mtl\nusemtl Leaves\n" + QUAD + FACE)
     monkeypatch.setenv("LUMIFOLIA_MAX_TEXTURE_PIXELS", "4000")
-    with pytest.raises(LimitError, match="4,096 pixels of one texture image is over the limit "
-                                         "of 4,000"):
+    with pytest.raises(
+        LimitError, match="4,096 pixels of one texture image is over the limit of 4,000"
+    ):
         load_plant(obj)
     monkeypatch.setenv("LUMIFOLIA_MAX_TEXTURE_PIXELS", "4096")
     assert load_plant(obj).parts[0].material.color_texture.shape == (64, 64, 4)
@@ -134,8 +151,11 @@ def test_triangle_limit(tmp_path, monkeypatch, capsys):
     obj = tmp_path / "m.obj"
     obj.write_text(QUAD + FACE + "f 1/1 2/2 3/3\n")
     monkeypatch.setenv("LUMIFOLIA_MAX_TRIANGLES", "2")
-    with pytest.raises(LimitError, match=r"m.obj: 3 triangles of one plant model is over the "
-                                         r"limit of 2"):
+    with pytest.raises(
+        LimitError,
+        match=r"m.obj: 3 triangles of one plant model is over the "
+        r"limit of 2",
+    ):
         load_plant(obj)
     b = GltfBuilder()
     b.mesh(QUAD_POS, QUAD_IDX, uv0=QUAD_UV)
@@ -147,8 +167,11 @@ def test_triangle_limit(tmp_path, monkeypatch, capsys):
 
 
 def test_procedural_counts_are_refused_not_capped(tmp_path, capsys):
-    with pytest.raises(LimitError, match=r"grass: params.blades × leaf_density: 100,000,000 grass "
-                                         r"blades of one procedural plant is over the limit"):
+    with pytest.raises(
+        LimitError,
+        match=r"grass: params.blades × leaf_density: 100,000,000 grass "
+        r"blades of one procedural plant is over the limit",
+    ):
         build_species("grass", blades=1e8)
     with pytest.raises(LimitError, match="leaf_density = 1000000.0"):
         build_species("broadleaf", leaf_density=1e6)

@@ -24,9 +24,11 @@ def _frac(uv_tris):
 def test_opaque_fraction_analytic_cases():
     # the triangle (0,0) (1,0) (0,1): the part with u ≥ 0.5 is a corner of area 1/8 of 1/2
     assert _frac([[0, 0], [1, 0], [0, 1]]) == pytest.approx(0.75, abs=1.5 / N)
+
     # two quads of equal UV area, one opaque one clear → 1/2; the clear one half as big → 2/3
     def quad(u0, v0, u1, v1):
         return [[u0, v0], [u1, v0], [u1, v1], [u0, v0], [u1, v1], [u0, v1]]
+
     assert _frac(quad(0, 0, 0.5, 1) + quad(0.5, 0, 1, 1)) == pytest.approx(0.5, abs=1e-12)
     assert _frac(quad(0, 0, 0.5, 1) + quad(0.5, 0, 1, 0.5)) == pytest.approx(2 / 3, abs=1e-12)
     # overlapping UVs count once per triangle; REPEAT: shifted by whole tiles, the same
@@ -41,8 +43,9 @@ def test_opaque_fraction_analytic_cases():
 
 
 def test_plant_info_reports_fraction_and_reason(tmp_path, capsys, data_root):
-    assert main(["plant", "info", "quaternius_tree_3", "--json", "--data-root",
-                 str(data_root)]) == 0
+    assert (
+        main(["plant", "info", "quaternius_tree_3", "--json", "--data-root", str(data_root)]) == 0
+    )
     d = json.loads(capsys.readouterr().out)
     by = {m["name"]: m for m in d["materials"]}
     leaf = by["Tree_Leaves"]
@@ -52,7 +55,8 @@ def test_plant_info_reports_fraction_and_reason(tmp_path, capsys, data_root):
     # opaque share of the leaf area, which weights triangles by world area instead
     assert 0.5 < leaf["opaque_fraction"] < 0.7
     assert leaf["opaque_fraction"] == pytest.approx(
-        d["leaf_area_opaque_m2"] / d["leaf_area_m2"], abs=0.1)
+        d["leaf_area_opaque_m2"] / d["leaf_area_m2"], abs=0.1
+    )
     assert main(["plant", "info", "grass", "--json"]) == 0
     g = json.loads(capsys.readouterr().out)["materials"][0]
     assert g["kind_reason"] == "built-in procedural species"

@@ -26,8 +26,11 @@ def _tube(lines, v0, vt0, base, axis, length, radius, sides=12, rings=6):
     for r in range(rings + 1):
         for s in range(sides + 1):
             ang = 2 * np.pi * s / sides
-            p = np.asarray(base) + axis * length * r / rings + radius * (np.cos(ang) * a
-                                                                          + np.sin(ang) * b)
+            p = (
+                np.asarray(base)
+                + axis * length * r / rings
+                + radius * (np.cos(ang) * a + np.sin(ang) * b)
+            )
             lines.append(f"v {p[0]:.6f} {p[1]:.6f} {p[2]:.6f}")
             lines.append(f"vt {s / sides:.6f} {r / rings:.6f}")
     faces = []
@@ -46,9 +49,11 @@ def mixed_obj(path, kd="0.640000 0.640000 0.640000"):
     lines = ["mtllib mixed.mtl", "o Tree"]
     faces_all = []
     v0 = vt0 = 0
-    for base, axis, length, radius in [((0, 0, 0), (0, 1, 0), 4.0, 0.15),
-                                       ((0, 2.5, 0), (1, 1, 0), 1.5, 0.04),
-                                       ((0, 3.0, 0), (-1, 1, 0.3), 1.5, 0.04)]:
+    for base, axis, length, radius in [
+        ((0, 0, 0), (0, 1, 0), 4.0, 0.15),
+        ((0, 2.5, 0), (1, 1, 0), 1.5, 0.04),
+        ((0, 3.0, 0), (-1, 1, 0.3), 1.5, 0.04),
+    ]:
         f, v0, vt0 = _tube(lines, v0, vt0, base, axis, length, radius)
         faces_all += f
     for _ in range(N_LEAVES):  # flat quads, no UVs, scattered in the crown
@@ -119,8 +124,11 @@ def test_leaf_split_none_and_thresholds_in_the_species_file(tmp_path):
     with pytest.warns(PlantWarning):
         m = load_plant(t)
     assert [q.material.kind for q in m.parts] == ["bark"]
-    for bad in ('leaf_split = "maybe"\n', '[leaf_split]\nflat_ratio = 3\n',
-                '[leaf_split]\nsize = 1\n'):
+    for bad in (
+        'leaf_split = "maybe"\n',
+        "[leaf_split]\nflat_ratio = 3\n",
+        "[leaf_split]\nsize = 1\n",
+    ):
         t.write_text('model = "mixed.obj"\n' + bad)
         with pytest.raises(LumifoliaError, match="leaf_split"):
             load_plant(t)

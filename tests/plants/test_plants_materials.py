@@ -95,17 +95,28 @@ def test_opaque_ignores_the_texture_alpha(plain_glb):
 
 
 def test_khr_extensions(plain_glb):
-    m = _patched(plain_glb, "spec", extensions={
-        "KHR_materials_specular": {"specularFactor": 0.5, "specularColorFactor": [1, 0.8, 0.6]},
-        "KHR_materials_diffuse_transmission": {"diffuseTransmissionFactor": 0.3,
-                                               "diffuseTransmissionColorFactor": [0.5, 0.6, 0.1]},
-    })
+    m = _patched(
+        plain_glb,
+        "spec",
+        extensions={
+            "KHR_materials_specular": {"specularFactor": 0.5, "specularColorFactor": [1, 0.8, 0.6]},
+            "KHR_materials_diffuse_transmission": {
+                "diffuseTransmissionFactor": 0.3,
+                "diffuseTransmissionColorFactor": [0.5, 0.6, 0.1],
+            },
+        },
+    )
     assert m.schlick.f0 == pytest.approx(0.04 * 0.8 * 0.5)
     np.testing.assert_allclose(m.specular_color, [1, 0.8, 0.6])
     assert m.translucency == pytest.approx(0.3)
     np.testing.assert_allclose(m.translucency_color, [0.5, 0.6, 0.1])
-    m = _patched(plain_glb, "trans", extensions={
-        "KHR_materials_transmission": {"transmissionFactor": 0.4},
-        "KHR_materials_ior": {"ior": 1.33}})
+    m = _patched(
+        plain_glb,
+        "trans",
+        extensions={
+            "KHR_materials_transmission": {"transmissionFactor": 0.4},
+            "KHR_materials_ior": {"ior": 1.33},
+        },
+    )
     assert m.translucency == pytest.approx(0.4)
     assert m.schlick.f0 == pytest.approx(((1.33 - 1) / 2.33) ** 2)

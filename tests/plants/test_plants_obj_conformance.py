@@ -14,7 +14,7 @@ from lumifolia.errors import InputFileError
 from lumifolia.plants import PlantWarning, leaf_area, load_plant
 from lumifolia.plants.obj import map_file
 
-QUAD = ("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\n")
+QUAD = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvn 0 0 1\n"
 FACE = "f 1/1/1 2/2/1 3/3/1 4/4/1\n"
 N_OPAQUE, N_RED, SIZE = 889, 111, 64  # 889 / 4096 = 21.7 %, 111 / 4096 = 2.7 %
 
@@ -38,10 +38,15 @@ def blender_maple(tmp_path):
         "# Blender MTL File: 'maple.blend'\n# Material Count: 1\n\nnewmtl Maple\nNs 250.000000\n"
         "Ka 1.000000 1.000000 1.000000\nKd 0.800000 0.800000 0.800000\n"
         "Ks 0.500000 0.500000 0.500000\nKe 0.0 0.0 0.0\nNi 1.450000\nd 1.000000\nillum 2\n"
-        "map_Kd -s 1 1 1 -bm 1.0 maple leaf.png\nmap_d -clamp on maple leaf.png\n")
+        "map_Kd -s 1 1 1 -bm 1.0 maple leaf.png\nmap_d -clamp on maple leaf.png\n"
+    )
     obj = tmp_path / "maple.obj"
-    obj.write_text("# Blender v2.93 OBJ File\nmtllib maple.mtl\no Leaf\n" + QUAD
-                   + "usemtl Maple\ns off\n" + FACE)
+    obj.write_text(
+        "# Blender v2.93 OBJ File\nmtllib maple.mtl\no Leaf\n"
+        + QUAD
+        + "usemtl Maple\ns off\n"
+        + FACE
+    )
     return obj
 
 
@@ -80,8 +85,10 @@ def test_map_d_without_alpha_uses_the_value(tmp_path):
     assert mat.provenance["alpha_channel"] == "value"
 
 
-@pytest.mark.parametrize("stmt,expect", [
-    ("d 0.4", 0.4), ("Tr 0.25", 0.75), ("Tr 0.9\nd 0.6", 0.6), ("d 0.6\nTr 0.9", 0.6)])
+@pytest.mark.parametrize(
+    "stmt,expect",
+    [("d 0.4", 0.4), ("Tr 0.25", 0.75), ("Tr 0.9\nd 0.6", 0.6), ("d 0.6\nTr 0.9", 0.6)],
+)
 def test_d_and_tr_multiply_the_alpha(tmp_path, stmt, expect):
     """d is opacity, Tr = 1 − d; with both, d wins. They scale the texture's alpha."""
     _maple_png(tmp_path / "col.png")
@@ -94,15 +101,20 @@ def test_d_and_tr_multiply_the_alpha(tmp_path, stmt, expect):
     assert (a[N_OPAQUE:] == 0).all()
 
 
-@pytest.mark.parametrize("line,name", [
-    ("map_Kd leaf.png", "leaf.png"),
-    ("map_Kd -s 1 1 1 -o 0 0 0 leaf.png", "leaf.png"),
-    ("map_Kd -s 2 2 leaf.png", "leaf.png"),
-    ("map_Kd -blendu on -blendv off -clamp on -bm 0.5 -mm 0 1 -texres 512 my leaf.png",
-     "my leaf.png"),
-    ("map_Kd -imfchan m textures/a b c.png", "textures/a b c.png"),
-    ("map_Kd 2.png", "2.png"),
-])
+@pytest.mark.parametrize(
+    "line,name",
+    [
+        ("map_Kd leaf.png", "leaf.png"),
+        ("map_Kd -s 1 1 1 -o 0 0 0 leaf.png", "leaf.png"),
+        ("map_Kd -s 2 2 leaf.png", "leaf.png"),
+        (
+            "map_Kd -blendu on -blendv off -clamp on -bm 0.5 -mm 0 1 -texres 512 my leaf.png",
+            "my leaf.png",
+        ),
+        ("map_Kd -imfchan m textures/a b c.png", "textures/a b c.png"),
+        ("map_Kd 2.png", "2.png"),
+    ],
+)
 def test_map_statement_options(line, name):
     assert map_file(line.split()[1:]) == name
 

@@ -56,8 +56,9 @@ def test_bark_faces_point_outwards(broadleaf):
     assert (np.einsum("ij,ij->i", fn[ok], vn[ok]) > 0).mean() > 0.99
 
 
-@pytest.mark.parametrize("name,lo,hi", [("conifer", 10_000, 100_000), ("shrub", 4_000, 60_000),
-                                        ("grass", 1_500, 2_500)])
+@pytest.mark.parametrize(
+    "name,lo,hi", [("conifer", 10_000, 100_000), ("shrub", 4_000, 60_000), ("grass", 1_500, 2_500)]
+)
 def test_other_species(name, lo, hi):
     m = build_species(name, seed=1)
     assert lo <= m.n_triangles <= hi
@@ -73,8 +74,9 @@ def test_same_seed_same_plant_different_seed_different():
     for pa, pb in zip(a.parts, b.parts):
         for key in ("positions", "normals", "tangents", "uvs", "faces"):
             np.testing.assert_array_equal(getattr(pa, key), getattr(pb, key))
-    assert a.n_triangles != c.n_triangles or not np.array_equal(a.parts[0].positions,
-                                                                  c.parts[0].positions)
+    assert a.n_triangles != c.n_triangles or not np.array_equal(
+        a.parts[0].positions, c.parts[0].positions
+    )
 
 
 def test_parameters_height_and_leaf_density():
@@ -113,8 +115,9 @@ def test_list_and_names():
     assert [r["name"] for r in rows] == ["broadleaf", "conifer", "shrub", "grass"]
     for r in rows:
         assert set(r) == {"name", "kind", "triangles"} and r["triangles"] > 0
-    assert load_plant("grass").n_triangles == [r for r in rows if r["name"] == "grass"][0][
-        "triangles"]
+    assert (
+        load_plant("grass").n_triangles == [r for r in rows if r["name"] == "grass"][0]["triangles"]
+    )
     with pytest.raises(LumifoliaError, match="unknown species"):
         build_species("baobab")
     with pytest.raises(LumifoliaError, match="bad parameters"):

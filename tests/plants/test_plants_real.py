@@ -13,12 +13,21 @@ from .plant_checks import assert_well_formed
 
 QUATERNIUS = {
     # species file: (total, {material: (kind, triangles, texture file)})
-    "quaternius_birch_1": (2314, {"Birch_Bark": ("bark", 1210, "Birch_Bark.png"),
-                                  "Birch_Leaves": ("leaf", 1104, "Birch_Leaves_Green.png")}),
-    "quaternius_tree_3": (2088, {"Bark": ("bark", 1392, "Tree_Bark.jpg"),
-                                 "Tree_Leaves": ("leaf", 696, "Tree_Leaves.png")}),
-    "quaternius_pine_1": (664, {"Bark": ("bark", 148, "Tree_Bark.jpg"),
-                                "Pine_Leaves": ("leaf", 516, "Pine_Leaves.png")}),
+    "quaternius_birch_1": (
+        2314,
+        {
+            "Birch_Bark": ("bark", 1210, "Birch_Bark.png"),
+            "Birch_Leaves": ("leaf", 1104, "Birch_Leaves_Green.png"),
+        },
+    ),
+    "quaternius_tree_3": (
+        2088,
+        {"Bark": ("bark", 1392, "Tree_Bark.jpg"), "Tree_Leaves": ("leaf", 696, "Tree_Leaves.png")},
+    ),
+    "quaternius_pine_1": (
+        664,
+        {"Bark": ("bark", 148, "Tree_Bark.jpg"), "Pine_Leaves": ("leaf", 516, "Pine_Leaves.png")},
+    ),
 }
 
 
@@ -66,8 +75,10 @@ def test_sRGB_texture_converted_to_linear(data_root):
 
     model = load_plant("quaternius_pine_1", data_root=data_root)
     leaf = [p.material for p in model.parts if p.material.kind == "leaf"][0]
-    raw = np.asarray(Image.open(data_root / "plants/quaternius/Textures/Pine_Leaves.png"),
-                     np.float32) / 255.0
+    raw = (
+        np.asarray(Image.open(data_root / "plants/quaternius/Textures/Pine_Leaves.png"), np.float32)
+        / 255.0
+    )
     c = raw[..., :3]
     lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
     np.testing.assert_allclose(leaf.color_texture[..., :3], lin, atol=1e-6)
@@ -117,5 +128,5 @@ def test_z_up_and_scale(data_root):
         expect = np.stack([a.positions[:, 0], a.positions[:, 2], -a.positions[:, 1]], 1) * 0.5
         np.testing.assert_allclose(b.positions, expect, atol=1e-5)
         np.testing.assert_allclose(
-            b.normals, np.stack([a.normals[:, 0], a.normals[:, 2], -a.normals[:, 1]], 1),
-            atol=1e-5)
+            b.normals, np.stack([a.normals[:, 0], a.normals[:, 2], -a.normals[:, 1]], 1), atol=1e-5
+        )

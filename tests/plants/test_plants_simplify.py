@@ -76,8 +76,9 @@ def test_opaque_leaf_area_of_a_half_cut_out_card():
 
 # --- quadric decimation keeps UV seams ------------------------------------------------------
 
-_SAMPLES = np.array([[1 / 3, 1 / 3, 1 / 3], [2 / 3, 1 / 6, 1 / 6], [1 / 6, 2 / 3, 1 / 6],
-                     [1 / 6, 1 / 6, 2 / 3]])
+_SAMPLES = np.array(
+    [[1 / 3, 1 / 3, 1 / 3], [2 / 3, 1 / 6, 1 / 6], [1 / 6, 2 / 3, 1 / 6], [1 / 6, 1 / 6, 2 / 3]]
+)
 
 
 def texture_space_error(orig, simp) -> np.ndarray:
@@ -94,15 +95,18 @@ def texture_space_error(orig, simp) -> np.ndarray:
     den = np.where(good, den, 1.0)
     err = np.full(len(us), np.inf)
     for i in range(0, len(us), 400):
-        w = us[i:i + 400, None, :] - a[None]
+        w = us[i : i + 400, None, :] - a[None]
         l1 = (w[..., 0] * v1[None, :, 1] - v1[None, :, 0] * w[..., 1]) / den
         l2 = (v0[None, :, 0] * w[..., 1] - w[..., 0] * v0[None, :, 1]) / den
         l0 = 1 - l1 - l2
         inside = good[None] & (l0 >= -1e-6) & (l1 >= -1e-6) & (l2 >= -1e-6)
-        P = l0[..., None] * op[None, :, 0] + l1[..., None] * op[None, :, 1] \
+        P = (
+            l0[..., None] * op[None, :, 0]
+            + l1[..., None] * op[None, :, 1]
             + l2[..., None] * op[None, :, 2]
-        d = np.where(inside, np.linalg.norm(P - ps[i:i + 400, None, :], axis=2), np.inf)
-        err[i:i + 400] = d.min(axis=1)
+        )
+        d = np.where(inside, np.linalg.norm(P - ps[i : i + 400, None, :], axis=2), np.inf)
+        err[i : i + 400] = d.min(axis=1)
     return err
 
 
@@ -120,8 +124,9 @@ def _seamed_tube(sides=24, rings=30, radius=0.2, length=3.0):
     i = (r[:-1, :-1] * (sides + 1) + s[:-1, :-1]).ravel()
     j = i + sides + 1
     faces = np.concatenate([np.stack([i, j, i + 1], 1), np.stack([i + 1, j, j + 1], 1)])
-    return make_part(Material("bark", kind="bark"), pos.reshape(-1, 3), faces, None,
-                     uv.reshape(-1, 2))
+    return make_part(
+        Material("bark", kind="bark"), pos.reshape(-1, 3), faces, None, uv.reshape(-1, 2)
+    )
 
 
 def _cluster_only(p, frac, monkeypatch):
@@ -146,8 +151,9 @@ def test_quadric_bark_keeps_uv_seams_and_hits_targets(source, data_root, monkeyp
     if source == "tube":
         part = _seamed_tube()
     else:
-        part = [q for q in load_plant(source, data_root=data_root).parts
-                if q.material.kind == "bark"][0]
+        part = [
+            q for q in load_plant(source, data_root=data_root).parts if q.material.kind == "bark"
+        ][0]
     ext = float(np.ptp(part.positions, axis=0).max())
     for level in (1, 2, 3):
         target = int(part.n_triangles * 0.5**level)

@@ -13,8 +13,10 @@ from lumifolia.plants.species_file import find_shipped_species, load_species_fil
 
 __all__ = ["build_species", "list_species", "load_model_file", "load_plant"]
 
-def load_plant(spec: str | Path, *, up_axis: str = "y", scale: float = 1.0,
-               **options) -> PlantModel:
+
+def load_plant(
+    spec: str | Path, *, up_axis: str = "y", scale: float = 1.0, **options
+) -> PlantModel:
     """Load a plant from a file or build a built-in species.
 
     ``spec``: a path to .obj (+ .mtl), .glb, .gltf or a species .toml, a built-in species
@@ -43,7 +45,9 @@ def load_plant(spec: str | Path, *, up_axis: str = "y", scale: float = 1.0,
         if shipped is not None:
             return load_species_file(shipped, up_axis=up_axis, scale=scale, **options)
     if path.exists():
-        raise InputFileError(path, f"unsupported plant file type {path.suffix!r} "
-                                   f"(use .obj, .glb, .gltf or .toml)")
-    raise LumifoliaError(f"{spec!s}: no such file, and not a species name "
-                         f"(built-in: {', '.join(BUILTIN)})")
+        raise InputFileError(
+            path, f"unsupported plant file type {path.suffix!r} (use .obj, .glb, .gltf or .toml)"
+        )
+    raise LumifoliaError(
+        f"{spec!s}: no such file, and not a species name (built-in: {', '.join(BUILTIN)})"
+    )

@@ -29,18 +29,28 @@ def model_info(model: PlantModel) -> dict:
         d = mats.get(m.name)
         if d is None:
             d = mats[m.name] = {
-                "name": m.name, "kind": m.kind, "triangles": 0, "vertices": 0,
-                "textures": list(m.texture_files), "alpha_mode": m.alpha_mode,
-                "alpha_cutoff": float(m.alpha_cutoff), "double_sided": bool(m.double_sided),
-                "roughness": float(m.schlick.roughness), "isotropy": float(m.schlick.isotropy),
-                "f0": float(m.schlick.f0), "translucency": float(m.translucency),
+                "name": m.name,
+                "kind": m.kind,
+                "triangles": 0,
+                "vertices": 0,
+                "textures": list(m.texture_files),
+                "alpha_mode": m.alpha_mode,
+                "alpha_cutoff": float(m.alpha_cutoff),
+                "double_sided": bool(m.double_sided),
+                "roughness": float(m.schlick.roughness),
+                "isotropy": float(m.schlick.isotropy),
+                "f0": float(m.schlick.f0),
+                "translucency": float(m.translucency),
                 "translucency_color": [float(c) for c in m.translucency_color],
                 "mean_albedo": [float(c) for c in m.mean_albedo],
                 "normal_map": m.normal_texture is not None,
                 "kind_reason": str(m.provenance.get("kind_reason", "built-in species")),
                 "opaque_fraction": opaque_fraction(
-                    [q.uvs for q in by_mat[m.name]], [q.faces for q in by_mat[m.name]],
-                    material_alpha(m), m.alpha_cutoff),
+                    [q.uvs for q in by_mat[m.name]],
+                    [q.faces for q in by_mat[m.name]],
+                    material_alpha(m),
+                    m.alpha_cutoff,
+                ),
                 "provenance": {k: str(v) for k, v in m.provenance.items()},
             }
         d["triangles"] += p.n_triangles
@@ -62,30 +72,39 @@ def model_info(model: PlantModel) -> dict:
 
 
 def _text_info(d: dict) -> str:
-    lines = [f"{d['name']}: {d['triangles']} triangles, {d['vertices']} vertices, "
-             f"height {d['height_m']:.2f} m, leaf area {d['leaf_area_m2']:.2f} m²",
-             f"  bounds min {np.round(d['bounds'][0], 3).tolist()} max "
-             f"{np.round(d['bounds'][1], 3).tolist()}"]
+    lines = [
+        f"{d['name']}: {d['triangles']} triangles, {d['vertices']} vertices, "
+        f"height {d['height_m']:.2f} m, leaf area {d['leaf_area_m2']:.2f} m²",
+        f"  bounds min {np.round(d['bounds'][0], 3).tolist()} max "
+        f"{np.round(d['bounds'][1], 3).tolist()}",
+    ]
     for m in d["materials"]:
-        lines.append(f"  {m['name']}: {m['kind']}, {m['triangles']} triangles, alpha "
-                     f"{m['alpha_mode']}" + (f" {m['alpha_cutoff']:.3g}" if m['alpha_mode'] ==
-                                             "MASK" else "")
-                     + (", double-sided" if m["double_sided"] else "")
-                     + f", r={m['roughness']:.3g} p={m['isotropy']:.3g} f0={m['f0']:.3g}"
-                     + (f", translucency {m['translucency']:.2f}" if m["translucency"] else ""))
-        lines.append(f"    kind: {m['kind_reason']}; opaque {100 * m['opaque_fraction']:.1f} % "
-                     "of its UV area")
+        lines.append(
+            f"  {m['name']}: {m['kind']}, {m['triangles']} triangles, alpha "
+            f"{m['alpha_mode']}"
+            + (f" {m['alpha_cutoff']:.3g}" if m["alpha_mode"] == "MASK" else "")
+            + (", double-sided" if m["double_sided"] else "")
+            + f", r={m['roughness']:.3g} p={m['isotropy']:.3g} f0={m['f0']:.3g}"
+            + (f", translucency {m['translucency']:.2f}" if m["translucency"] else "")
+        )
+        lines.append(
+            f"    kind: {m['kind_reason']}; opaque {100 * m['opaque_fraction']:.1f} % "
+            "of its UV area"
+        )
         for t in m["textures"]:
             lines.append(f"    texture {t}")
     for s in d.get("leaf_split", []):
-        lines.append(f"  leaf split of {s['material']}: {s['components']} components, "
-                     f"{s['leaf_triangles']} leaf / {s['bark_triangles']} bark triangles "
-                     f"({s['reason']})")
+        lines.append(
+            f"  leaf split of {s['material']}: {s['components']} components, "
+            f"{s['leaf_triangles']} leaf / {s['bark_triangles']} bark triangles "
+            f"({s['reason']})"
+        )
     return "\n".join(lines)
 
 
 def _warnings_to_stderr() -> None:
     """One line per repair warning on stderr, no source lines (the CLI shows no tracebacks)."""
+
     def show(message, category, filename, lineno, file=None, line=None):
         print(f"lumifolia: warning: {message}", file=sys.stderr)
 
@@ -118,8 +137,12 @@ def _export(args) -> dict:
 
     model = _load(args)
     out = export_gltf(model, args.out)
-    return {"out": str(out), "triangles": model.n_triangles, "vertices": model.n_vertices,
-            "materials": [p.material.name for p in model.parts]}
+    return {
+        "out": str(out),
+        "triangles": model.n_triangles,
+        "vertices": model.n_vertices,
+        "materials": [p.material.name for p in model.parts],
+    }
 
 
 def _list(args) -> dict | list:

@@ -21,15 +21,22 @@ from lumifolia.errors import InputFileError
 _URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.\-]+:")
 
 
-def resolve_reference(model_file: str | Path, ref: str, allowed_roots=(), *,
-                      what: str = "file", url_encoded: bool = False) -> Path:
+def resolve_reference(
+    model_file: str | Path,
+    ref: str,
+    allowed_roots=(),
+    *,
+    what: str = "file",
+    url_encoded: bool = False,
+) -> Path:
     """The path that ``ref`` (named in ``model_file``) points at, once it is known to lie inside
     the model's folder or an allowed root. ``url_encoded``: glTF URIs are percent-encoded."""
     model_file = Path(model_file)
     raw = ref.strip()
     if _URL.match(raw) and not re.match(r"^[A-Za-z]:[\\/]", raw):
-        raise InputFileError(model_file, f"{what} {ref!r} is a URL; only files beside the model "
-                                         "are read")
+        raise InputFileError(
+            model_file, f"{what} {ref!r} is a URL; only files beside the model are read"
+        )
     name = unquote(raw) if url_encoded else raw
     name = name.replace("\\", "/")  # Windows exporters write backslashes
     if "\x00" in name:
@@ -43,6 +50,9 @@ def resolve_reference(model_file: str | Path, ref: str, allowed_roots=(), *,
         if real.is_relative_to(r.resolve(strict=False)):
             return target
     allowed = ", ".join(str(r) for r in roots)
-    raise InputFileError(model_file, f"{what} {ref!r} lies outside the model's folder (allowed: "
-                                     f"{allowed}); move it beside the model or name its folder in "
-                                     "allowed_roots (species-file key or load_plant option)")
+    raise InputFileError(
+        model_file,
+        f"{what} {ref!r} lies outside the model's folder (allowed: "
+        f"{allowed}); move it beside the model or name its folder in "
+        "allowed_roots (species-file key or load_plant option)",
+    )

@@ -44,8 +44,9 @@ def _pbr(m: Material):
     kw = {}
     if m.color_texture is not None:
         tex = m.color_texture
-        kw["baseColorTexture"] = Image.fromarray(to_srgb8(tex), "RGBA" if tex.shape[-1] == 4
-                                                 else "RGB")
+        kw["baseColorTexture"] = Image.fromarray(
+            to_srgb8(tex), "RGBA" if tex.shape[-1] == 4 else "RGB"
+        )
     if m.normal_texture is not None:
         n = np.array(m.normal_texture, np.float32)
         n[..., 1] *= -1.0
@@ -79,9 +80,13 @@ def export_gltf_bytes(model: PlantModel) -> bytes:
             order.append(m)
         uv = p.uvs.astype(np.float64).copy()
         uv[:, 1] = 1.0 - uv[:, 1]  # trimesh keeps OBJ-style v and flips it when writing glTF
-        mesh = trimesh.Trimesh(vertices=p.positions, faces=p.faces, vertex_normals=p.normals,
-                               process=False,
-                               visual=TextureVisuals(uv=uv, material=mats[id(m)]))
+        mesh = trimesh.Trimesh(
+            vertices=p.positions,
+            faces=p.faces,
+            vertex_normals=p.normals,
+            process=False,
+            visual=TextureVisuals(uv=uv, material=mats[id(m)]),
+        )
         scene.add_geometry(mesh, geom_name=f"{i:03d}_{m.name}", node_name=f"{i:03d}_{m.name}")
     glb = scene.export(file_type="glb", include_normals=True)
     g = pygltflib.GLTF2.load_from_bytes(glb)

@@ -85,8 +85,14 @@ def _load_image(g: GltfFile, info: dict, what: str, *, srgb: bool, max_size: int
     src = tex.get("source")
     if src is None:
         exts = tex.get("extensions") or {}
-        src = next((e.get("source") for e in exts.values() if isinstance(e, dict)
-                    and e.get("source") is not None), None)  # KHR_texture_basisu, EXT_webp
+        src = next(
+            (
+                e.get("source")
+                for e in exts.values()
+                if isinstance(e, dict) and e.get("source") is not None
+            ),
+            None,
+        )  # KHR_texture_basisu, EXT_webp
         if src is None:
             return None, f"texture {info['index']} (no image)"
     data, name = image_bytes(g, src, f"texture {info['index']}")
@@ -142,8 +148,10 @@ def convert_material(g: GltfFile, index: int | None, max_size: int) -> MaterialI
         texcoord, uvm = uv_transform(info)
         tex, name = _load_image(g, info, what, srgb=True, max_size=max_size)
         if tex is None:
-            warn(f"{g.path}: colour texture {name} of material {m.name!r} is missing; "
-                 "using a plain colour")
+            warn(
+                f"{g.path}: colour texture {name} of material {m.name!r} is missing; "
+                "using a plain colour"
+            )
             prov["color_texture"] = f"missing: {name}"
         else:
             if mode == "OPAQUE" and tex.shape[-1] == 4:
@@ -162,11 +170,15 @@ def convert_material(g: GltfFile, index: int | None, max_size: int) -> MaterialI
     nt = gm.get("normalTexture")
     if nt is not None:
         ntc, nuvm = uv_transform(nt)
-        same = ntc == texcoord and ((nuvm is None and uvm is None) or (
-            nuvm is not None and uvm is not None and np.allclose(nuvm, uvm)))
+        same = ntc == texcoord and (
+            (nuvm is None and uvm is None)
+            or (nuvm is not None and uvm is not None and np.allclose(nuvm, uvm))
+        )
         if not same:
-            warn(f"{g.path}: material {m.name!r}: the normal map uses another UV set or "
-                 "transform than the colour texture; it is generated from colour instead")
+            warn(
+                f"{g.path}: material {m.name!r}: the normal map uses another UV set or "
+                "transform than the colour texture; it is generated from colour instead"
+            )
         else:
             tex, name = _load_image(g, nt, what, srgb=False, max_size=max_size)
             if tex is None:
@@ -204,8 +216,9 @@ def _extensions(g: GltfFile, gm: dict, m: Material, base: np.ndarray, what: str)
     f0_ior = 1.0 if ior == 0.0 else f0_from_ior(ior)
     spec = ext.get("KHR_materials_specular")
     if spec is not None:
-        color = _floats(g, spec.get("specularColorFactor", [1.0, 1.0, 1.0]), 3,
-                        f"{what} specularColorFactor")
+        color = _floats(
+            g, spec.get("specularColorFactor", [1.0, 1.0, 1.0]), 3, f"{what} specularColorFactor"
+        )
         factor = float(spec.get("specularFactor", 1.0))
         m.schlick.f0 = float(np.mean(np.minimum(f0_ior * color, 1.0)) * factor)
         m.specular_color = color.astype(np.float32)
@@ -218,14 +231,23 @@ def _extensions(g: GltfFile, gm: dict, m: Material, base: np.ndarray, what: str)
     transmit = None  # (factor, colour)
     trans = ext.get("KHR_materials_transmission")
     if trans is not None:
-        transmit = (float(trans.get("transmissionFactor", 0.0)), base[:3].copy(),
-                    "KHR_materials_transmission, drawn diffuse")
+        transmit = (
+            float(trans.get("transmissionFactor", 0.0)),
+            base[:3].copy(),
+            "KHR_materials_transmission, drawn diffuse",
+        )
     dtr = ext.get("KHR_materials_diffuse_transmission")
     if dtr is not None:
-        transmit = (float(dtr.get("diffuseTransmissionFactor", 0.0)),
-                    _floats(g, dtr.get("diffuseTransmissionColorFactor", [1, 1, 1]), 3,
-                            f"{what} diffuseTransmissionColorFactor"),
-                    "KHR_materials_diffuse_transmission")
+        transmit = (
+            float(dtr.get("diffuseTransmissionFactor", 0.0)),
+            _floats(
+                g,
+                dtr.get("diffuseTransmissionColorFactor", [1, 1, 1]),
+                3,
+                f"{what} diffuseTransmissionColorFactor",
+            ),
+            "KHR_materials_diffuse_transmission",
+        )
     if transmit is not None:
         t, color, src = transmit
         if not 0.0 <= t <= 1.0:
@@ -234,8 +256,7 @@ def _extensions(g: GltfFile, gm: dict, m: Material, base: np.ndarray, what: str)
         if isinstance(vol, dict):
             thick = float(vol.get("thicknessFactor", 0.0))
             dist = float(vol.get("attenuationDistance", np.inf))
-            att = _floats(g, vol.get("attenuationColor", [1, 1, 1]), 3,
-                          f"{what} attenuationColor")
+            att = _floats(g, vol.get("attenuationColor", [1, 1, 1]), 3, f"{what} attenuationColor")
             if thick > 0 and np.isfinite(dist) and dist > 0:
                 color = color * np.clip(att, 0, 1) ** (thick / dist)
                 src += " + KHR_materials_volume (Beer–Lambert)"
@@ -244,15 +265,22 @@ def _extensions(g: GltfFile, gm: dict, m: Material, base: np.ndarray, what: str)
         prov["translucency"] = f"file ({src})"
         prov["reflect_scale"] = 1.0 - t  # applied unless lumifolia extras restore ours
     emissive = gm.get("emissiveFactor")
-    strength = float((ext.get("KHR_materials_emissive_strength") or {}).get("emissiveStrength",
-                                                                            1.0))
+    strength = float(
+        (ext.get("KHR_materials_emissive_strength") or {}).get("emissiveStrength", 1.0)
+    )
     if emissive is not None and any(float(x) > 0 for x in emissive):
-        prov["emissive"] = (f"{[float(x) * strength for x in emissive]} (not drawn: lumifolia "
-                            "has no emission)")
+        prov["emissive"] = (
+            f"{[float(x) * strength for x in emissive]} (not drawn: lumifolia has no emission)"
+        )
     for name in ext:
-        if name not in ("KHR_materials_ior", "KHR_materials_specular", "KHR_materials_volume",
-                        "KHR_materials_transmission", "KHR_materials_diffuse_transmission",
-                        "KHR_materials_emissive_strength"):
+        if name not in (
+            "KHR_materials_ior",
+            "KHR_materials_specular",
+            "KHR_materials_volume",
+            "KHR_materials_transmission",
+            "KHR_materials_diffuse_transmission",
+            "KHR_materials_emissive_strength",
+        ):
             prov[f"extension {name}"] = "not used"
 
 
@@ -297,9 +325,13 @@ def _node_matrix(g: GltfFile, node: dict, i: int) -> np.ndarray:
     q = _floats(g, node.get("rotation", [0, 0, 0, 1]), 4, f"node {i} rotation")
     s = _floats(g, node.get("scale", [1, 1, 1]), 3, f"node {i} scale")
     x, y, z, w = q / max(np.linalg.norm(q), 1e-20)
-    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    R = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
     M = np.eye(4)
     M[:3, :3] = R * s[None, :]
     M[:3, 3] = t
@@ -342,8 +374,10 @@ def _triangles(g: GltfFile, prim: dict, n_vertices: int, what: str) -> np.ndarra
             raise g.fail(f"accessor {prim['indices']} ({what} indices) must be integer scalars")
         idx = idx[:, 0]
         if idx.size and (idx.min() < 0 or idx.max() >= n_vertices):
-            raise g.fail(f"accessor {prim['indices']} ({what} indices): index {int(idx.max())} "
-                         f"is past the vertex count {n_vertices}")
+            raise g.fail(
+                f"accessor {prim['indices']} ({what} indices): index {int(idx.max())} "
+                f"is past the vertex count {n_vertices}"
+            )
     else:
         idx = np.arange(n_vertices, dtype=np.int64)
     if mode == 4:
@@ -384,14 +418,14 @@ def _load(g: GltfFile, path: Path, max_texture_size: int) -> PlantModel:
             if "POSITION" not in attrs:
                 raise g.fail(f"{what} has no POSITION")
             if prim.get("extensions", {}).get("KHR_draco_mesh_compression") is not None:
-                raise g.fail(f"{what} is Draco-compressed (not supported; export without "
-                             "compression)")
+                raise g.fail(
+                    f"{what} is Draco-compressed (not supported; export without compression)"
+                )
             pos = read_accessor(g, attrs["POSITION"], f"{what} POSITION")
             if pos.shape[1] != 3:
                 raise g.fail(f"accessor {attrs['POSITION']} ({what} POSITION) must be VEC3")
             if not np.isfinite(pos).all():
-                raise g.fail(f"accessor {attrs['POSITION']} ({what} POSITION): NaN/Inf "
-                             "coordinates")
+                raise g.fail(f"accessor {attrs['POSITION']} ({what} POSITION): NaN/Inf coordinates")
             faces = _triangles(g, prim, pos.shape[0], what)
             total += faces.shape[0]
             check_limit("triangles", total, str(path))
@@ -403,16 +437,20 @@ def _load(g: GltfFile, path: Path, max_texture_size: int) -> PlantModel:
             if "NORMAL" in attrs:
                 nrm = read_accessor(g, attrs["NORMAL"], f"{what} NORMAL")
                 if nrm.shape != pos.shape:
-                    raise g.fail(f"accessor {attrs['NORMAL']} ({what} NORMAL): {nrm.shape[0]} "
-                                 f"normals for {pos.shape[0]} positions")
+                    raise g.fail(
+                        f"accessor {attrs['NORMAL']} ({what} NORMAL): {nrm.shape[0]} "
+                        f"normals for {pos.shape[0]} positions"
+                    )
                 nrm = nrm @ np.linalg.inv(M[:3, :3])  # inverse transpose, as rows
             uv = None
             key = f"TEXCOORD_{info.texcoord}"
             if key in attrs:
                 uv = read_accessor(g, attrs[key], f"{what} {key}")
                 if uv.shape != (pos.shape[0], 2):
-                    raise g.fail(f"accessor {attrs[key]} ({what} {key}): shape {uv.shape}, "
-                                 f"expected ({pos.shape[0]}, 2)")
+                    raise g.fail(
+                        f"accessor {attrs[key]} ({what} {key}): shape {uv.shape}, "
+                        f"expected ({pos.shape[0]}, 2)"
+                    )
                 uv = apply_uv_matrix(uv, info.uv_matrix)
             elif info.texcoord and info.material.color_texture is not None:
                 warn(f"{path}: {what}: the colour texture samples {key}, which it lacks")

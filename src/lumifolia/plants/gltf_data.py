@@ -25,8 +25,14 @@ import numpy as np
 from lumifolia.errors import InputFileError
 from lumifolia.plants.confine import resolve_reference
 
-COMPONENT = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32,
-             5126: np.float32}
+COMPONENT = {
+    5120: np.int8,
+    5121: np.uint8,
+    5122: np.int16,
+    5123: np.uint16,
+    5125: np.uint32,
+    5126: np.float32,
+}
 NCOMP = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 #: normalized integers → float (glTF 2.0 §3.11: c / max, signed clamped at −1)
 NORM_DIV = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
@@ -46,8 +52,9 @@ class GltfFile:
         """``doc[kind][index]`` or an error naming who referred to it."""
         items = self.doc.get(kind) or []
         if not isinstance(index, int) or isinstance(index, bool) or not 0 <= index < len(items):
-            raise self.fail(f"{what} refers to {kind[:-1]} {index!r}, but the file has "
-                            f"{len(items)} {kind}")
+            raise self.fail(
+                f"{what} refers to {kind[:-1]} {index!r}, but the file has {len(items)} {kind}"
+            )
         obj = items[index]
         if not isinstance(obj, dict):
             raise self.fail(f"{kind}[{index}] is not an object")
@@ -68,15 +75,16 @@ def read_container(path: Path, allowed_roots=()) -> GltfFile:
         if version != 2:
             raise InputFileError(path, f"GLB version {version}; only glTF 2.0 is read")
         if len(data) < length:
-            raise InputFileError(path, f"truncated GLB: header says {length} bytes, file has "
-                                       f"{len(data)}")
+            raise InputFileError(
+                path, f"truncated GLB: header says {length} bytes, file has {len(data)}"
+            )
         chunks = []
         off = 12
         while off + 8 <= length:
-            clen, ctype = struct.unpack("<II", data[off:off + 8])
+            clen, ctype = struct.unpack("<II", data[off : off + 8])
             if off + 8 + clen > length:
                 raise InputFileError(path, f"truncated GLB: chunk at byte {off} runs past the end")
-            chunks.append((ctype, data[off + 8:off + 8 + clen]))
+            chunks.append((ctype, data[off + 8 : off + 8 + clen]))
             off += 8 + clen
         if not chunks or chunks[0][0] != 0x4E4F534A:  # "JSON"
             raise InputFileError(path, "GLB without a JSON chunk first")
@@ -125,8 +133,7 @@ def _buffer(g: GltfFile, i: int, buf: dict, bin_chunk: bytes | None) -> bytes:
     elif uri.startswith("data:"):
         data = _data_uri(g, uri, what)
     else:
-        bp = resolve_reference(g.path, uri, g.allowed_roots, what=f"{what} file",
-                               url_encoded=True)
+        bp = resolve_reference(g.path, uri, g.allowed_roots, what=f"{what} file", url_encoded=True)
         if not bp.is_file():
             raise g.fail(f"{what} file {uri} not found")
         size = bp.stat().st_size
@@ -143,19 +150,23 @@ def buffer_view(g: GltfFile, index, what: str) -> tuple[bytes, int, int, int | N
     bv = g.item("bufferViews", index, what)
     buf_i = bv.get("buffer")
     if not isinstance(buf_i, int) or not 0 <= buf_i < len(g.buffers):
-        raise g.fail(f"bufferView {index} refers to buffer {buf_i!r}, but the file has "
-                     f"{len(g.buffers)}")
+        raise g.fail(
+            f"bufferView {index} refers to buffer {buf_i!r}, but the file has {len(g.buffers)}"
+        )
     buf = g.buffers[buf_i]
     off, length = int(bv.get("byteOffset", 0)), int(bv.get("byteLength", -1))
     stride = bv.get("byteStride")
     if off < 0 or length < 0 or off + length > len(buf):
-        raise g.fail(f"bufferView {index} (bytes {off}..{off + length}) lies outside buffer "
-                     f"{buf_i} ({len(buf)} bytes)")
+        raise g.fail(
+            f"bufferView {index} (bytes {off}..{off + length}) lies outside buffer "
+            f"{buf_i} ({len(buf)} bytes)"
+        )
     return buf, off, length, (int(stride) if stride is not None else None)
 
 
-def _strided(g: GltfFile, what: str, view_index, byte_offset: int, count: int, dtype,
-             ncomp: int) -> np.ndarray:
+def _strided(
+    g: GltfFile, what: str, view_index, byte_offset: int, count: int, dtype, ncomp: int
+) -> np.ndarray:
     buf, off, length, stride = buffer_view(g, view_index, what)
     item = np.dtype(dtype).itemsize * ncomp
     stride = stride or item
@@ -163,14 +174,15 @@ def _strided(g: GltfFile, what: str, view_index, byte_offset: int, count: int, d
         raise g.fail(f"{what}: byteStride {stride} is less than its element size {item}")
     need = byte_offset + stride * (count - 1) + item if count else 0
     if byte_offset < 0 or need > length:
-        raise g.fail(f"{what}: {count} elements × stride {stride} from byte {byte_offset} need "
-                     f"{need} bytes, but bufferView {view_index} has {length}")
+        raise g.fail(
+            f"{what}: {count} elements × stride {stride} from byte {byte_offset} need "
+            f"{need} bytes, but bufferView {view_index} has {length}"
+        )
     if count == 0:
         return np.zeros((0, ncomp), dtype)
     raw = np.frombuffer(buf, np.uint8, count=need - byte_offset, offset=off + byte_offset)
     rows = np.lib.stride_tricks.as_strided(raw, shape=(count, item), strides=(stride, 1))
-    return np.ascontiguousarray(rows).view(np.dtype(dtype).newbyteorder("<")).reshape(count,
-                                                                                      ncomp)
+    return np.ascontiguousarray(rows).view(np.dtype(dtype).newbyteorder("<")).reshape(count, ncomp)
 
 
 def read_accessor(g: GltfFile, index, what: str) -> np.ndarray:
@@ -214,15 +226,29 @@ def _apply_sparse(g: GltfFile, name: str, sparse: dict, out: np.ndarray, dtype, 
     ict = ind.get("componentType")
     if ict not in (5121, 5123, 5125):
         raise g.fail(f"{name}: sparse indices componentType {ict!r} (must be 5121/5123/5125)")
-    idx = _strided(g, f"{name} sparse indices", ind.get("bufferView"),
-                   int(ind.get("byteOffset", 0)), k, COMPONENT[ict], 1)[:, 0].astype(np.int64)
+    idx = _strided(
+        g,
+        f"{name} sparse indices",
+        ind.get("bufferView"),
+        int(ind.get("byteOffset", 0)),
+        k,
+        COMPONENT[ict],
+        1,
+    )[:, 0].astype(np.int64)
     if idx.size and (idx.max() >= out.shape[0]):
         raise g.fail(f"{name}: sparse index {int(idx.max())} is past its count {out.shape[0]}")
     if np.any(np.diff(idx) <= 0):
         raise g.fail(f"{name}: sparse indices must strictly increase")
     val = sparse.get("values") or {}
-    vals = _strided(g, f"{name} sparse values", val.get("bufferView"),
-                    int(val.get("byteOffset", 0)), k, dtype, n)
+    vals = _strided(
+        g,
+        f"{name} sparse values",
+        val.get("bufferView"),
+        int(val.get("byteOffset", 0)),
+        k,
+        dtype,
+        n,
+    )
     out[idx] = vals
     return out
 
@@ -235,10 +261,11 @@ def image_bytes(g: GltfFile, index: int, what: str) -> tuple[bytes | None, str]:
     if uri:
         if uri.startswith("data:"):
             return _data_uri(g, uri, f"image {index}"), f"{g.path}#image{index}"
-        p = resolve_reference(g.path, uri, g.allowed_roots, what=f"image {index} file",
-                              url_encoded=True)
+        p = resolve_reference(
+            g.path, uri, g.allowed_roots, what=f"image {index} file", url_encoded=True
+        )
         return (p.read_bytes() if p.is_file() else None), str(p)
     if img.get("bufferView") is not None:
         buf, off, length, _ = buffer_view(g, img["bufferView"], f"image {index}")
-        return bytes(buf[off:off + length]), f"{g.path}#image{index}"
+        return bytes(buf[off : off + length]), f"{g.path}#image{index}"
     raise g.fail(f"image {index} has neither uri nor bufferView")

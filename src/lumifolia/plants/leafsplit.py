@@ -45,15 +45,18 @@ class SplitSettings:
             return cls()
         if isinstance(opt, str):
             if opt not in ("auto", "none"):
-                raise LumifoliaError(f"{where}: leaf_split must be 'auto', 'none' or a table, "
-                                     f"got {opt!r}")
+                raise LumifoliaError(
+                    f"{where}: leaf_split must be 'auto', 'none' or a table, got {opt!r}"
+                )
             return cls(mode=opt)
         if isinstance(opt, dict):
             names = {f.name for f in fields(cls)}
             unknown = set(opt) - names
             if unknown:
-                raise LumifoliaError(f"{where}: leaf_split: unknown keys {sorted(unknown)} "
-                                     f"(allowed: {sorted(names)})")
+                raise LumifoliaError(
+                    f"{where}: leaf_split: unknown keys {sorted(unknown)} "
+                    f"(allowed: {sorted(names)})"
+                )
             kw = {}
             for k, v in opt.items():
                 if k == "mode":
@@ -90,8 +93,9 @@ def components(faces: np.ndarray, n_vertices: int) -> tuple[int, np.ndarray]:
     return int(uniq.size), face_label.ravel()
 
 
-def component_extents(positions: np.ndarray, faces: np.ndarray, n: int, face_label: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def component_extents(
+    positions: np.ndarray, faces: np.ndarray, n: int, face_label: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per component: principal extents (n, 3) sorted e1 ≥ e2 ≥ e3 (max − min of the vertices
     along each PCA axis), the axes (n, 3, 3) as rows, and the centroid (n, 3)."""
     p = np.asarray(positions, np.float64)
@@ -125,8 +129,14 @@ def classify_components(part: MeshPart, plant_extent: float, s: SplitSettings) -
     flat = e3 <= s.flat_ratio * np.maximum(e2, 1e-12)
     small = e1 <= s.max_leaf_size * plant_extent
     leaf = flat & small
-    return {"components": int(n), "label": label, "leaf_component": leaf, "axes": axes,
-            "centroid": cen, "leaf_faces": leaf[label]}
+    return {
+        "components": int(n),
+        "label": label,
+        "leaf_component": leaf,
+        "axes": axes,
+        "centroid": cen,
+        "leaf_faces": leaf[label],
+    }
 
 
 def _needs_split(part: MeshPart) -> bool:
@@ -152,12 +162,18 @@ def split_mixed_parts(model: PlantModel, s: SplitSettings, *, where) -> None:
         c = classify_components(part, extent, s)
         lf = c["leaf_faces"]
         n_leaf = int(lf.sum())
-        entry = {"material": part.material.name, "components": c["components"],
-                 "leaf_components": int(c["leaf_component"].sum()),
-                 "leaf_triangles": n_leaf, "bark_triangles": int(part.n_triangles - n_leaf)}
+        entry = {
+            "material": part.material.name,
+            "components": c["components"],
+            "leaf_components": int(c["leaf_component"].sum()),
+            "leaf_triangles": n_leaf,
+            "bark_triangles": int(part.n_triangles - n_leaf),
+        }
         if n_leaf < s.min_leaf_fraction * part.n_triangles:
-            entry["reason"] = (f"no flat small components (thickness ≤ {s.flat_ratio:g} × width, "
-                               f"length ≤ {s.max_leaf_size:g} × plant size): not split")
+            entry["reason"] = (
+                f"no flat small components (thickness ≤ {s.flat_ratio:g} × width, "
+                f"length ≤ {s.max_leaf_size:g} × plant size): not split"
+            )
             report.append(entry)
             new_parts.append(part)
             continue
@@ -168,10 +184,12 @@ def split_mixed_parts(model: PlantModel, s: SplitSettings, *, where) -> None:
             new_parts.append(_leaf_uvs(part, c, np.ones(part.n_triangles, bool), m, where))
             report.append(entry)
             continue
-        entry["reason"] = (f"{entry['leaf_components']} of {c['components']} components are flat "
-                           f"(thickness ≤ {s.flat_ratio:g} × width) and small (≤ "
-                           f"{s.max_leaf_size:g} × plant size): leaves; the rest (tubes, trunk) "
-                           "bark")
+        entry["reason"] = (
+            f"{entry['leaf_components']} of {c['components']} components are flat "
+            f"(thickness ≤ {s.flat_ratio:g} × width) and small (≤ "
+            f"{s.max_leaf_size:g} × plant size): leaves; the rest (tubes, trunk) "
+            "bark"
+        )
         if id(m) not in leaf_mats:
             leaf_mats[id(m)] = _leaf_material_from(m, entry["reason"])
             _make_bark_material(m, entry["reason"])
@@ -211,8 +229,12 @@ def _make_leaf_material(m: Material, reason: str) -> None:
 
 
 def _leaf_material_from(m: Material, reason: str) -> Material:
-    leaf = Material(name=f"{m.name}_leaves", color_texture=m.color_texture,
-                    texture_files=list(m.texture_files), base_color=m.base_color.copy())
+    leaf = Material(
+        name=f"{m.name}_leaves",
+        color_texture=m.color_texture,
+        texture_files=list(m.texture_files),
+        base_color=m.base_color.copy(),
+    )
     leaf.provenance = {"source": f"leaf split of {m.name!r}"}
     _make_leaf_material(leaf, reason)
     return leaf
@@ -224,9 +246,16 @@ def _sub_part(part: MeshPart, fmask: np.ndarray, m: Material, where) -> MeshPart
     remap = -np.ones(part.n_vertices, np.int64)
     remap[used] = np.arange(used.size)
     miss = None if part.uv_missing is None else part.uv_missing[used]
-    return replace(part, material=m, positions=part.positions[used], normals=part.normals[used],
-                   tangents=part.tangents[used], uvs=part.uvs[used],
-                   faces=remap[faces].astype(np.int32), uv_missing=miss)
+    return replace(
+        part,
+        material=m,
+        positions=part.positions[used],
+        normals=part.normals[used],
+        tangents=part.tangents[used],
+        uvs=part.uvs[used],
+        faces=remap[faces].astype(np.int32),
+        uv_missing=miss,
+    )
 
 
 def _leaf_uvs(part: MeshPart, c: dict, fmask: np.ndarray, m: Material, where) -> MeshPart:
@@ -252,7 +281,8 @@ def _leaf_uvs(part: MeshPart, c: dict, fmask: np.ndarray, m: Material, where) ->
     planar = 0.5 + (s - 0.5 * (lo[lab] + hi[lab])) / size
     miss = sub.uv_missing
     uv = np.where(miss[:, None], planar, sub.uvs)
-    out = make_part(m, sub.positions, sub.faces, sub.normals, uv, source=where,
-                    drop_degenerate=False)
+    out = make_part(
+        m, sub.positions, sub.faces, sub.normals, uv, source=where, drop_degenerate=False
+    )
     out.uv_missing = None  # the leaves have UVs now
     return out

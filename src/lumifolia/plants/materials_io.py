@@ -25,8 +25,9 @@ PLAIN_COLOR = {
 }
 
 
-def bind_color_texture(m: Material, path: Path, *, max_size: int, required: bool,
-                       where: str | Path) -> bool:
+def bind_color_texture(
+    m: Material, path: Path, *, max_size: int, required: bool, where: str | Path
+) -> bool:
     """Load a colour texture into ``m``. Missing and ``required`` → error; missing and not
     required → warning, plain colour for the material's kind (decided later), go on."""
     if not path.is_file():
@@ -34,8 +35,7 @@ def bind_color_texture(m: Material, path: Path, *, max_size: int, required: bool
             from lumifolia.errors import InputFileError
 
             raise InputFileError(path, f"texture for material {m.name!r} not found")
-        warn(f"{where}: texture {path} for material {m.name!r} is missing; "
-             "using a plain colour")
+        warn(f"{where}: texture {path} for material {m.name!r} is missing; using a plain colour")
         m.provenance["color_texture"] = f"missing: {path}"
         return False
     m.color_texture = load_texture(path, srgb=True, max_size=max_size)
@@ -69,23 +69,42 @@ def add_generated_normal_maps(model: PlantModel, strength: float | None = None) 
         m.provenance["normal_texture"] = "generated from colour (§3.1)"
 
 
-OVERRIDE_KEYS = {"kind", "roughness", "isotropy", "f0", "translucency", "translucency_color",
-                 "alpha_mode", "alpha_cutoff", "double_sided", "base_color", "color_texture",
-                 "normal_texture"}
+OVERRIDE_KEYS = {
+    "kind",
+    "roughness",
+    "isotropy",
+    "f0",
+    "translucency",
+    "translucency_color",
+    "alpha_mode",
+    "alpha_cutoff",
+    "double_sided",
+    "base_color",
+    "color_texture",
+    "normal_texture",
+}
 
 
-def apply_overrides(m: Material, ov: dict, *, base_dir: Path, max_size: int,
-                    where: str | Path) -> None:
+def apply_overrides(
+    m: Material, ov: dict, *, base_dir: Path, max_size: int, where: str | Path
+) -> None:
     """Species-file settings for one material (they win over the file's and the guesses)."""
     unknown = set(ov) - OVERRIDE_KEYS
     if unknown:
-        raise LumifoliaError(f"{where}: material {m.name!r}: unknown keys {sorted(unknown)} "
-                             f"(allowed: {sorted(OVERRIDE_KEYS)})")
+        raise LumifoliaError(
+            f"{where}: material {m.name!r}: unknown keys {sorted(unknown)} "
+            f"(allowed: {sorted(OVERRIDE_KEYS)})"
+        )
     prov = m.provenance
     if "color_texture" in ov:
         m.texture_files = [f for f in m.texture_files if f != prov.get("color_file")]
-        bind_color_texture(m, _resolve(ov["color_texture"], base_dir), max_size=max_size,
-                           required=True, where=where)
+        bind_color_texture(
+            m,
+            _resolve(ov["color_texture"], base_dir),
+            max_size=max_size,
+            required=True,
+            where=where,
+        )
         prov["color_texture"] = "species"
     if "normal_texture" in ov:
         from lumifolia.plants.normalmap import decode_normal_map
@@ -117,8 +136,9 @@ def apply_overrides(m: Material, ov: dict, *, base_dir: Path, max_size: int,
     if "alpha_mode" in ov:
         mode = str(ov["alpha_mode"]).upper()
         if mode not in ("OPAQUE", "MASK", "BLEND"):
-            raise LumifoliaError(f"{where}: material {m.name!r}: alpha_mode must be "
-                                 "OPAQUE|MASK|BLEND")
+            raise LumifoliaError(
+                f"{where}: material {m.name!r}: alpha_mode must be OPAQUE|MASK|BLEND"
+            )
         m.alpha_mode = mode
         if mode == "BLEND":
             m.alpha_mode, m.alpha_cutoff = "MASK", BLEND_CUTOFF
@@ -130,15 +150,18 @@ def apply_overrides(m: Material, ov: dict, *, base_dir: Path, max_size: int,
         prov["double_sided"] = "species"
 
 
-def finish_all(model: PlantModel, overrides: dict | None, *, base_dir: Path, max_size: int,
-               where: str | Path) -> None:
+def finish_all(
+    model: PlantModel, overrides: dict | None, *, base_dir: Path, max_size: int, where: str | Path
+) -> None:
     """Overrides (species file), then kind rules and guesses, then plain colours."""
     overrides = overrides or {}
     names = {p.material.name for p in model.parts}
     missing = set(overrides) - names
     if missing:
-        raise LumifoliaError(f"{where}: species file names materials {sorted(missing)} that the "
-                             f"model does not have (it has {sorted(names)})")
+        raise LumifoliaError(
+            f"{where}: species file names materials {sorted(missing)} that the "
+            f"model does not have (it has {sorted(names)})"
+        )
     done: set[int] = set()
     for p in model.parts:
         m = p.material

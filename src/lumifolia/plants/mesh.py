@@ -59,17 +59,21 @@ def make_part(
         raise LumifoliaError(f"{where}: positions must be (V, 3), got {pos.shape}")
     bad = ~np.isfinite(pos).all(axis=1)
     if bad.any():
-        raise InputFileError(where, f"material {material.name!r}: {int(bad.sum())} vertices have "
-                                    "NaN/Inf coordinates")
+        raise InputFileError(
+            where, f"material {material.name!r}: {int(bad.sum())} vertices have NaN/Inf coordinates"
+        )
     if f.size and (f.min() < 0 or f.max() >= pos.shape[0]):
-        raise InputFileError(where, f"material {material.name!r}: face index out of range "
-                                    f"(0..{pos.shape[0] - 1})")
+        raise InputFileError(
+            where, f"material {material.name!r}: face index out of range (0..{pos.shape[0] - 1})"
+        )
     if drop_degenerate and f.size:
         g = f if position_ids is None else np.asarray(position_ids)[f]
         drop = (g[:, 0] == g[:, 1]) | (g[:, 1] == g[:, 2]) | (g[:, 0] == g[:, 2])
         if drop.any():
-            warn(f"{where}: material {material.name!r}: dropped {int(drop.sum())} degenerate "
-                 "triangles")
+            warn(
+                f"{where}: material {material.name!r}: dropped {int(drop.sum())} degenerate "
+                "triangles"
+            )
             f = f[~drop]
     miss = None if uv_missing is None else np.asarray(uv_missing, bool).reshape(-1)
     if uvs is None:
@@ -113,8 +117,15 @@ def transform_model(model: PlantModel, matrix3: np.ndarray, offset=(0.0, 0.0, 0.
         t3 /= np.maximum(np.linalg.norm(t3, axis=1, keepdims=True), 1e-20)
         tan[:, :3] = t3
         faces = p.faces if det > 0 else p.faces[:, ::-1].copy()
-        parts.append(replace(p, positions=pos.astype(np.float32), normals=nrm.astype(np.float32),
-                             tangents=tan.astype(np.float32), faces=faces))
+        parts.append(
+            replace(
+                p,
+                positions=pos.astype(np.float32),
+                normals=nrm.astype(np.float32),
+                tangents=tan.astype(np.float32),
+                faces=faces,
+            )
+        )
     return PlantModel(name=model.name, parts=parts, source=model.source, meta=dict(model.meta))
 
 

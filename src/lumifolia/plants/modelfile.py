@@ -14,12 +14,21 @@ from lumifolia.plants.model import PlantModel
 MODEL_SUFFIXES = (".obj", ".glb", ".gltf")
 
 
-def load_model_file(path: Path, *, up_axis: str = "y", scale: float = 1.0,
-                    recenter: bool = True, normal_maps: bool = True,
-                    normal_strength: float | None = None, max_texture_size: int = 1024,
-                    material_overrides: dict | None = None, override_base: Path | None = None,
-                    allowed_roots=(), leaf_split: dict | str | None = None,
-                    **unknown) -> PlantModel:
+def load_model_file(
+    path: Path,
+    *,
+    up_axis: str = "y",
+    scale: float = 1.0,
+    recenter: bool = True,
+    normal_maps: bool = True,
+    normal_strength: float | None = None,
+    max_texture_size: int = 1024,
+    material_overrides: dict | None = None,
+    override_base: Path | None = None,
+    allowed_roots=(),
+    leaf_split: dict | str | None = None,
+    **unknown,
+) -> PlantModel:
     """Import one model file (no species file): OBJ+MTL or glTF/GLB.
 
     ``allowed_roots``: folders besides the model's own that its textures, buffers and material
@@ -48,8 +57,13 @@ def load_model_file(path: Path, *, up_axis: str = "y", scale: float = 1.0,
         model = load_gltf(path, max_texture_size=max_texture_size, allowed_roots=roots)
     else:
         raise InputFileError(path, f"unsupported model file type {suffix!r}")
-    finish_all(model, material_overrides, base_dir=override_base or path.parent,
-               max_size=max_texture_size, where=path)
+    finish_all(
+        model,
+        material_overrides,
+        base_dir=override_base or path.parent,
+        max_size=max_texture_size,
+        where=path,
+    )
     split_mixed_parts(model, settings, where=path)
     if normal_maps:
         add_generated_normal_maps(model, normal_strength)

@@ -38,19 +38,34 @@ from lumifolia.plants.mesh import make_part, warn
 from lumifolia.plants.model import PlantModel
 
 #: Map-statement options and how many numbers follow each (MTL spec; -o/-s/-t take 1–3).
-MAP_OPTIONS = {"-blendu": 1, "-blendv": 1, "-bm": 1, "-boost": 1, "-cc": 1, "-clamp": 1,
-               "-imfchan": 1, "-mm": 2, "-texres": 1, "-type": 1, "-o": 3, "-s": 3, "-t": 3}
+MAP_OPTIONS = {
+    "-blendu": 1,
+    "-blendv": 1,
+    "-bm": 1,
+    "-boost": 1,
+    "-cc": 1,
+    "-clamp": 1,
+    "-imfchan": 1,
+    "-mm": 2,
+    "-texres": 1,
+    "-type": 1,
+    "-o": 3,
+    "-s": 3,
+    "-t": 3,
+}
 
 
 def _floats(parts: list[str], n: int, path: Path, lineno: int, what: str) -> list[float]:
     if len(parts) < n:
-        raise InputFileError(path, f"line {lineno}: {what} needs {n} numbers, got {len(parts)} "
-                                   "(truncated file?)")
+        raise InputFileError(
+            path, f"line {lineno}: {what} needs {n} numbers, got {len(parts)} (truncated file?)"
+        )
     try:
         return [float(x) for x in parts[:n]]
     except ValueError:
-        raise InputFileError(path, f"line {lineno}: bad number in {what}: {' '.join(parts)!r}") \
-            from None
+        raise InputFileError(
+            path, f"line {lineno}: bad number in {what}: {' '.join(parts)!r}"
+        ) from None
 
 
 def _lines(path: Path, text: str):
@@ -62,8 +77,10 @@ def _lines(path: Path, text: str):
     cut = bool(text) and not text.endswith(("\n", "\r"))
     last = len(lines)
     if cut:
-        warn(f"{path}: line {last}: the file ends without a line break (truncated file?); "
-             "loaded what is complete")
+        warn(
+            f"{path}: line {last}: the file ends without a line break (truncated file?); "
+            "loaded what is complete"
+        )
     for lineno, raw in enumerate(lines, 1):
         line = raw.strip()
         if line and line[0] != "#":
@@ -88,8 +105,7 @@ def parse_mtl(path: Path, *, max_texture_size: int, allowed_roots=()) -> dict[st
     opacity: dict[str, tuple[str, float]] = {}
     for lineno, line, cut in _lines(path, _read_text(path)):
         try:
-            cur = _mtl_line(path, lineno, line, cur, mats, opacity, max_texture_size,
-                            allowed_roots)
+            cur = _mtl_line(path, lineno, line, cur, mats, opacity, max_texture_size, allowed_roots)
         except InputFileError as exc:
             if not cut or "outside the model's folder" in str(exc) or "URL" in str(exc):
                 raise
@@ -220,8 +236,10 @@ def _finish_maps(m: Material, where: Path, max_size: int) -> None:
             m.alpha_mode = "MASK"
             prov["alpha_mode"] = f"file ({prov.get('mtl_opacity_from', 'd')} = {d:g} × alpha)"
         else:
-            warn(f"{where}: material {m.name!r}: uniform opacity d = {d:g} without a texture "
-                 "is ignored (cut-outs need an alpha map)")
+            warn(
+                f"{where}: material {m.name!r}: uniform opacity d = {d:g} without a texture "
+                "is ignored (cut-outs need an alpha map)"
+            )
     nf = prov.get("normal_file")
     if nf:
         if Path(nf).is_file():
@@ -261,8 +279,7 @@ def load_obj(path: str | Path, *, max_texture_size: int = 1024, allowed_roots=()
     n_tri = 0
     for lineno, line, cut in _lines(path, text):
         try:
-            n_tri += _obj_line(path, lineno, line, v, vt, vn, groups, order, mtllibs, current,
-                               cut)
+            n_tri += _obj_line(path, lineno, line, v, vt, vn, groups, order, mtllibs, current, cut)
         except InputFileError as exc:
             if not cut:
                 raise
@@ -274,8 +291,13 @@ def load_obj(path: str | Path, *, max_texture_size: int = 1024, allowed_roots=()
     for lib in mtllibs:
         mp = resolve_reference(path, lib, allowed_roots, what="mtllib")
         if mp.is_file():
-            materials.update(parse_mtl(mp, max_texture_size=max_texture_size,
-                                       allowed_roots=(path.parent, *allowed_roots)))
+            materials.update(
+                parse_mtl(
+                    mp,
+                    max_texture_size=max_texture_size,
+                    allowed_roots=(path.parent, *allowed_roots),
+                )
+            )
         else:
             warn(f"{path}: material library {lib} not found; using default materials")
     V = np.asarray(v, np.float64).reshape(-1, 3)
@@ -298,8 +320,10 @@ def load_obj(path: str | Path, *, max_texture_size: int = 1024, allowed_roots=()
             uv = VT[uniq[:, 1]].copy()
             uv[:, 1] = 1.0 - uv[:, 1]
         elif has_uv.any():
-            warn(f"{path}: material {name!r}: {int((~has_uv).sum())} corners lack texture "
-                 "coordinates; a planar projection stands in")
+            warn(
+                f"{path}: material {name!r}: {int((~has_uv).sum())} corners lack texture "
+                "coordinates; a planar projection stands in"
+            )
             from lumifolia.plants.geometry import planar_uvs
 
             uv = np.where(has_uv[:, None], VT[np.maximum(uniq[:, 1], 0)], 0.0)
@@ -313,13 +337,15 @@ def load_obj(path: str | Path, *, max_texture_size: int = 1024, allowed_roots=()
         if mat is None:
             mat = Material(name=name)
             materials[name] = mat
-        part = make_part(mat, pos, faces, nrm, uv, source=path, position_ids=uniq[:, 0],
-                         uv_missing=miss)
+        part = make_part(
+            mat, pos, faces, nrm, uv, source=path, position_ids=uniq[:, 0], uv_missing=miss
+        )
         if part.n_triangles:
             parts.append(part)
     if not parts:
-        raise InputFileError(path, f"all {n_faces} triangles are degenerate (a corner repeated): "
-                                   "nothing to draw")
+        raise InputFileError(
+            path, f"all {n_faces} triangles are degenerate (a corner repeated): nothing to draw"
+        )
     return PlantModel(name=path.stem, parts=parts, source=path, meta={"format": "obj"})
 
 
@@ -336,13 +362,16 @@ def _obj_line(path, lineno, line, v, vt, vn, groups, order, mtllibs, current, cu
     elif key == "f":
         corners = rest.split()
         if len(corners) < 3:
-            raise InputFileError(path, f"line {lineno}: face with {len(corners)} corners "
-                                       "(truncated file?)")
+            raise InputFileError(
+                path, f"line {lineno}: face with {len(corners)} corners (truncated file?)"
+            )
         idx = [_corner(c, len(v), len(vt), len(vn), path, lineno) for c in corners]
         shape = {tuple(i >= 0 for i in c) for c in idx}
         if len(shape) > 1 and cut:  # "f 1/1/1 2/2/2 3/3" at the end: a corner cut short
-            raise InputFileError(path, f"line {lineno}: face corners {rest!r} differ in form "
-                                       "(truncated or corrupt file?)")
+            raise InputFileError(
+                path,
+                f"line {lineno}: face corners {rest!r} differ in form (truncated or corrupt file?)",
+            )
         name = current[0]
         if name not in groups:
             groups[name] = []
@@ -375,7 +404,10 @@ def _corner(c: str, nv: int, nt: int, nn: int, path: Path, lineno: int) -> tuple
         j = i - 1 if i > 0 else count + i
         if i == 0 or not (0 <= j < count):
             what = ("vertex", "texture coordinate", "normal")[k]
-            raise InputFileError(path, f"line {lineno}: face refers to {what} {i} but only {count}"
-                                       " are defined (truncated or corrupt file?)")
+            raise InputFileError(
+                path,
+                f"line {lineno}: face refers to {what} {i} but only {count}"
+                " are defined (truncated or corrupt file?)",
+            )
         out.append(j)
     return out[0], out[1], out[2]

@@ -84,8 +84,9 @@ def simplify(model: PlantModel, level: int) -> PlantModel:
         out = build_species(meta["species"], meta.get("seed", 0), **params)
         a0, a1 = leaf_area(model), leaf_area(out)
         if a0 > 0 and a1 > 0:  # leaf counts are quantised per twig: restore the exact area
-            out.parts = [scale_cards(p, a0 / a1) if p.material.kind == "leaf" else p
-                         for p in out.parts]
+            out.parts = [
+                scale_cards(p, a0 / a1) if p.material.kind == "leaf" else p for p in out.parts
+            ]
         out.name = model.name
         out.meta["lod_level"] = level
         out.meta["leaf_area_m2"] = leaf_area(out)
@@ -135,8 +136,7 @@ def thin_leaf_cards(p: MeshPart, level: int, seed: int = 0) -> MeshPart:
     return _keep_and_scale(p, n, label, kept, s)
 
 
-def _keep_and_scale(p: MeshPart, n: int, label: np.ndarray, kept: np.ndarray,
-                    s: float) -> MeshPart:
+def _keep_and_scale(p: MeshPart, n: int, label: np.ndarray, kept: np.ndarray, s: float) -> MeshPart:
     areas = triangle_areas(p.positions, p.faces)
     fmask = kept[label]
     faces = p.faces[fmask]
@@ -155,9 +155,14 @@ def _keep_and_scale(p: MeshPart, n: int, label: np.ndarray, kept: np.ndarray,
     cen /= np.maximum(w, 1e-30)[:, None]
     c = cen[vlabel[used]]
     new_pos = c + (pos[used] - c) * s
-    return replace(p, positions=new_pos.astype(np.float32), normals=p.normals[used],
-                   tangents=p.tangents[used], uvs=p.uvs[used],
-                   faces=remap[faces].astype(np.int32))
+    return replace(
+        p,
+        positions=new_pos.astype(np.float32),
+        normals=p.normals[used],
+        tangents=p.tangents[used],
+        uvs=p.uvs[used],
+        faces=remap[faces].astype(np.int32),
+    )
 
 
 def _cluster(p: MeshPart, cell: float):
@@ -209,8 +214,9 @@ def quadric_decimate(p: MeshPart, keep_frac: float) -> MeshPart | None:
         else:
             pts, wf = pos, p.faces
         try:
-            out_pts, out_faces = fast_simplification.simplify(pts, wf.astype(np.int32),
-                                                              target_count=target, agg=7.0)
+            out_pts, out_faces = fast_simplification.simplify(
+                pts, wf.astype(np.int32), target_count=target, agg=7.0
+            )
         except Exception:  # a C++ failure on odd input: try the other way, then cluster
             continue
         if len(out_faces) and (new_faces is None or len(out_faces) < len(new_faces)):
@@ -247,8 +253,15 @@ def quadric_decimate(p: MeshPart, keep_frac: float) -> MeshPart | None:
     key = new_faces.reshape(-1) * (int(chart.max()) + 1) + corner_chart
     _, first, inv = np.unique(key, return_index=True, return_inverse=True)
     faces = inv.reshape(-1, 3)
-    part = make_part(p.material, corners[first], faces, nrm[first], uv[first],
-                     source=f"simplify({p.material.name})", drop_degenerate=False)
+    part = make_part(
+        p.material,
+        corners[first],
+        faces,
+        nrm[first],
+        uv[first],
+        source=f"simplify({p.material.name})",
+        drop_degenerate=False,
+    )
     if part.n_triangles > target:
         return None
     return part
@@ -290,5 +303,12 @@ def cluster_decimate(p: MeshPart, keep_frac: float) -> MeshPart:
     pos, nrm, uv = mean(p.positions)[used], mean(p.normals)[used], mean(p.uvs)[used]
     faces = remap[f]
     faces = faces[triangle_areas(pos, faces) > 1e-14]  # collapsed slivers, silently
-    return make_part(p.material, pos, faces, nrm, uv, source=f"simplify({p.material.name})",
-                     drop_degenerate=False)
+    return make_part(
+        p.material,
+        pos,
+        faces,
+        nrm,
+        uv,
+        source=f"simplify({p.material.name})",
+        drop_degenerate=False,
+    )

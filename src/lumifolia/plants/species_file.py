@@ -42,8 +42,23 @@ from lumifolia.plants.builtin import build_species
 from lumifolia.plants.model import PlantModel
 from lumifolia.plants.modelfile import load_model_file, orient
 
-TOP_KEYS = {"name", "kind", "model", "species", "paths", "up_axis", "scale", "seed", "params",
-            "materials", "description", "license", "recenter", "allowed_roots", "leaf_split"}
+TOP_KEYS = {
+    "name",
+    "kind",
+    "model",
+    "species",
+    "paths",
+    "up_axis",
+    "scale",
+    "seed",
+    "params",
+    "materials",
+    "description",
+    "license",
+    "recenter",
+    "allowed_roots",
+    "leaf_split",
+}
 
 
 def shipped_species_dir() -> Path:
@@ -72,8 +87,14 @@ def default_data_root() -> Path | None:
     return None
 
 
-def load_species_file(path: str | Path, *, up_axis: str | None = None, scale: float | None = None,
-                      data_root: str | Path | None = None, **options) -> PlantModel:
+def load_species_file(
+    path: str | Path,
+    *,
+    up_axis: str | None = None,
+    scale: float | None = None,
+    data_root: str | Path | None = None,
+    **options,
+) -> PlantModel:
     """Load a species .toml (see the module docstring for the format)."""
     path = Path(path)
     if not path.is_file():
@@ -91,8 +112,10 @@ def load_species_file(path: str | Path, *, up_axis: str | None = None, scale: fl
     if paths == "data":
         root = Path(data_root) if data_root is not None else default_data_root()
         if root is None:
-            raise LumifoliaError(f"{path}: paths are relative to the data root, but none is set "
-                                 "(pass data_root= or set LUMIFOLIA_DATA)")
+            raise LumifoliaError(
+                f"{path}: paths are relative to the data root, but none is set "
+                "(pass data_root= or set LUMIFOLIA_DATA)"
+            )
     elif paths == "file":
         root = path.parent
     else:
@@ -116,8 +139,13 @@ def load_species_file(path: str | Path, *, up_axis: str | None = None, scale: fl
 
             for p in model.parts:
                 if p.material.name in materials:
-                    apply_overrides(p.material, materials[p.material.name], base_dir=root,
-                                    max_size=1024, where=path)
+                    apply_overrides(
+                        p.material,
+                        materials[p.material.name],
+                        base_dir=root,
+                        max_size=1024,
+                        where=path,
+                    )
         model = orient(model, ua, sc, recenter_model=False)
     else:
         model_path = Path(doc["model"]).expanduser()
@@ -130,11 +158,18 @@ def load_species_file(path: str | Path, *, up_axis: str | None = None, scale: fl
             if not isinstance(roots, list) or not all(isinstance(r, str) for r in roots):
                 raise InputFileError(path, "allowed_roots must be a list of folder names")
             opts["allowed_roots"] = [_under(root, r) for r in roots] + list(
-                opts.get("allowed_roots", ()))
+                opts.get("allowed_roots", ())
+            )
         if "leaf_split" in doc:
             opts.setdefault("leaf_split", doc["leaf_split"])
-        model = load_model_file(model_path, up_axis=ua, scale=sc, material_overrides=materials,
-                                override_base=root, **opts)
+        model = load_model_file(
+            model_path,
+            up_axis=ua,
+            scale=sc,
+            material_overrides=materials,
+            override_base=root,
+            **opts,
+        )
     model.name = str(doc.get("name", path.stem))
     model.meta.update(species_file=str(path), kind=doc.get("kind", model.meta.get("kind")))
     return model

@@ -52,16 +52,18 @@ def decode_texture(
         Image.MAX_IMAGE_PIXELS = old_cap
     with im:
         # the header's size, before a single pixel is decoded (issue 16: bounded memory)
-        check_limit("texture_pixels", im.size[0] * im.size[1], f"{name} ({im.size[0]}×"
-                    f"{im.size[1]})")
+        check_limit(
+            "texture_pixels", im.size[0] * im.size[1], f"{name} ({im.size[0]}×{im.size[1]})"
+        )
         try:
             im.load()
             has_alpha = im.mode in ("RGBA", "LA", "PA") or "transparency" in im.info
             im = im.convert("RGBA" if has_alpha else "RGB")
             if max(im.size) > max_size:
                 s = max_size / max(im.size)
-                im = im.resize((max(1, round(im.size[0] * s)), max(1, round(im.size[1] * s))),
-                               Image.LANCZOS)
+                im = im.resize(
+                    (max(1, round(im.size[0] * s)), max(1, round(im.size[1] * s))), Image.LANCZOS
+                )
             a = np.asarray(im, np.float32) / 255.0
         except Exception as exc:  # PIL raises many types for corrupt data
             raise InputFileError(name, f"cannot read image ({exc})") from None
@@ -102,8 +104,14 @@ def to_srgb8(tex: np.ndarray) -> np.ndarray:
 # --- noise -------------------------------------------------------------------------------
 
 
-def fourier_noise(shape: tuple[int, int], rng: np.random.Generator, *, beta: float = 2.0,
-                  stretch: tuple[float, float] = (1.0, 1.0), fmin: float = 1.0) -> np.ndarray:
+def fourier_noise(
+    shape: tuple[int, int],
+    rng: np.random.Generator,
+    *,
+    beta: float = 2.0,
+    stretch: tuple[float, float] = (1.0, 1.0),
+    fmin: float = 1.0,
+) -> np.ndarray:
     """Tileable fractal noise, zero mean, unit std. ``stretch`` = (row, col) frequency scales:
     a large row stretch gives streaks running down the image (furrows along v)."""
     h, w = shape
@@ -126,9 +134,12 @@ def _smoothstep(e0: float, e1: float, x: np.ndarray) -> np.ndarray:
 # --- bark --------------------------------------------------------------------------------
 
 
-def bark_texture(seed: int = 0, size: tuple[int, int] = (512, 256),
-                 color: tuple[float, float, float] = (0.16, 0.12, 0.085),
-                 furrow_color: tuple[float, float, float] = (0.045, 0.035, 0.028)) -> np.ndarray:
+def bark_texture(
+    seed: int = 0,
+    size: tuple[int, int] = (512, 256),
+    color: tuple[float, float, float] = (0.16, 0.12, 0.085),
+    furrow_color: tuple[float, float, float] = (0.045, 0.035, 0.028),
+) -> np.ndarray:
     """(H, W, 3) linear bark: vertical plates separated by dark furrows, lichen-grey flecks.
 
     v (rows) runs along the stem, u (columns) around it; the texture tiles in both.
@@ -159,8 +170,9 @@ LEAF_GREENS = [
 ]
 
 
-def _leaf_cell(n: int, rng: np.random.Generator, green: tuple[float, float, float],
-               aspect: float = 0.42) -> np.ndarray:
+def _leaf_cell(
+    n: int, rng: np.random.Generator, green: tuple[float, float, float], aspect: float = 0.42
+) -> np.ndarray:
     """One leaf in an n×n cell: tip at the top (v small), petiole at the bottom centre.
 
     Outline: half-width w(t) = aspect · sin(π t^0.75)^0.8 (t = 0 base, 1 tip; ovate with a
@@ -205,7 +217,7 @@ def leaf_atlas(seed: int = 0, size: int = 512, greens=None, aspect: float = 0.42
     out = np.zeros((size, size, 4), np.float32)
     for k in range(4):
         r0, c0 = (k // 2) * c, (k % 2) * c
-        out[r0:r0 + c, c0:c0 + c] = _leaf_cell(c, rng, greens[k % len(greens)], aspect)
+        out[r0 : r0 + c, c0 : c0 + c] = _leaf_cell(c, rng, greens[k % len(greens)], aspect)
     return out
 
 
@@ -215,8 +227,9 @@ def atlas_cell_uv(cell: np.ndarray) -> np.ndarray:
     return np.stack([(cell % 2) * 0.5, (cell // 2) * 0.5], axis=-1).astype(np.float32)
 
 
-def needle_texture(seed: int = 0, size: int = 256,
-                   green: tuple[float, float, float] = (0.030, 0.070, 0.030)) -> np.ndarray:
+def needle_texture(
+    seed: int = 0, size: int = 256, green: tuple[float, float, float] = (0.030, 0.070, 0.030)
+) -> np.ndarray:
     """(size, size, 4) spray of needles on a twig running up the middle (tip at the top)."""
     rng = np.random.default_rng(seed)
     n = size
@@ -248,9 +261,12 @@ def needle_texture(seed: int = 0, size: int = 256,
     return np.concatenate([np.clip(col, 0, 1), alpha[..., None]], axis=2).astype(np.float32)
 
 
-def grass_texture(seed: int = 0, size: tuple[int, int] = (256, 64),
-                  base: tuple[float, float, float] = (0.045, 0.09, 0.02),
-                  tip: tuple[float, float, float] = (0.13, 0.16, 0.04)) -> np.ndarray:
+def grass_texture(
+    seed: int = 0,
+    size: tuple[int, int] = (256, 64),
+    base: tuple[float, float, float] = (0.045, 0.09, 0.02),
+    tip: tuple[float, float, float] = (0.13, 0.16, 0.04),
+) -> np.ndarray:
     """(H, W, 4) grass blade colour: tip at the top, base at the bottom, longitudinal veins.
 
     The blade outline is in the geometry (tapered strips); alpha only rounds the tip."""

@@ -15,11 +15,24 @@ from lumifolia.plants.procedural.stems import UP, StemBatch, _norm, child_direct
 from lumifolia.plants.textures import atlas_cell_uv
 
 
-def leaf_quads(twigs: StemBatch, rng: np.random.Generator, *, per_twig: float, size: float,
-               size_v: float = 0.2, start: float = 0.2, petiole_angle: float = 50.0,
-               azimuth_step: float = 180.0, up_bias: float = 1.0, outward_bias: float = 0.6,
-               tilt_noise: float = 0.5, center=(0.0, 0.0, 0.0), aspect: float = 1.0,
-               cells: int = 4, cell_uv: bool = True):
+def leaf_quads(
+    twigs: StemBatch,
+    rng: np.random.Generator,
+    *,
+    per_twig: float,
+    size: float,
+    size_v: float = 0.2,
+    start: float = 0.2,
+    petiole_angle: float = 50.0,
+    azimuth_step: float = 180.0,
+    up_bias: float = 1.0,
+    outward_bias: float = 0.6,
+    tilt_noise: float = 0.5,
+    center=(0.0, 0.0, 0.0),
+    aspect: float = 1.0,
+    cells: int = 4,
+    cell_uv: bool = True,
+):
     """Positions, normals, uvs, faces and quad areas of all leaves on a batch of twigs.
 
     ``size`` is the quad length (m); the quad is ``aspect × size`` wide. With ``cell_uv``

@@ -78,9 +78,19 @@ def _perp(d: np.ndarray) -> np.ndarray:
     return _norm(np.cross(d, a))
 
 
-def grow(base: np.ndarray, direction: np.ndarray, length: np.ndarray, radius: np.ndarray,
-         segments: int, tropism: float | np.ndarray, wobble: float, taper: float,
-         rng: np.random.Generator, level: int, flare: float = 0.0) -> StemBatch:
+def grow(
+    base: np.ndarray,
+    direction: np.ndarray,
+    length: np.ndarray,
+    radius: np.ndarray,
+    segments: int,
+    tropism: float | np.ndarray,
+    wobble: float,
+    taper: float,
+    rng: np.random.Generator,
+    level: int,
+    flare: float = 0.0,
+) -> StemBatch:
     """Grow M stems from ``base`` (M,3) along ``direction`` (M,3), segment by segment."""
     M, n = base.shape[0], segments
     seg = (length / n)[:, None]
@@ -127,8 +137,9 @@ def sample_along(parent: StemBatch, pidx: np.ndarray, t: np.ndarray):
     return P, T, N, R
 
 
-def child_directions(T: np.ndarray, N: np.ndarray, azimuth: np.ndarray,
-                     down_deg: np.ndarray) -> np.ndarray:
+def child_directions(
+    T: np.ndarray, N: np.ndarray, azimuth: np.ndarray, down_deg: np.ndarray
+) -> np.ndarray:
     B = np.cross(T, N)
     phi = np.radians(azimuth)[:, None]
     side = np.cos(phi) * N + np.sin(phi) * B
@@ -136,8 +147,9 @@ def child_directions(T: np.ndarray, N: np.ndarray, azimuth: np.ndarray,
     return _norm(np.cos(a) * T + np.sin(a) * side)
 
 
-def place_children(parent: StemBatch, spec: LevelSpec, rng: np.random.Generator,
-                   density: float = 1.0):
+def place_children(
+    parent: StemBatch, spec: LevelSpec, rng: np.random.Generator, density: float = 1.0
+):
     """Parent index, fraction t, and azimuth of each child (counts ∝ parent length)."""
     rel = parent.lengths / max(float(parent.lengths.max()), 1e-12)
     k = np.floor(spec.count * density * rel + rng.uniform(0, 1, parent.count)).astype(int)
@@ -151,13 +163,17 @@ def place_children(parent: StemBatch, spec: LevelSpec, rng: np.random.Generator,
     kk = np.repeat(k, k)
     u = (i + 0.5 + rng.uniform(-0.35, 0.35, pidx.size)) / kk
     t = spec.start + (spec.end - spec.start) * u
-    az = i * spec.rotate + rng.uniform(-spec.rotate_v, spec.rotate_v, pidx.size) \
+    az = (
+        i * spec.rotate
+        + rng.uniform(-spec.rotate_v, spec.rotate_v, pidx.size)
         + np.repeat(rng.uniform(0, 360, parent.count), k)
+    )
     return pidx, t, az
 
 
-def grow_children(parent: StemBatch, spec: LevelSpec, rng: np.random.Generator,
-                  length_of, density: float = 1.0) -> StemBatch | None:
+def grow_children(
+    parent: StemBatch, spec: LevelSpec, rng: np.random.Generator, length_of, density: float = 1.0
+) -> StemBatch | None:
     """The next level: children placed by ``place_children``; ``length_of(pidx, t, rng)``
     gives their lengths in metres."""
     pidx, t, az = place_children(parent, spec, rng, density)
@@ -173,8 +189,9 @@ def grow_children(parent: StemBatch, spec: LevelSpec, rng: np.random.Generator,
     rad = np.minimum(R * 0.85, np.maximum(spec.min_radius, scaled))
     # start slightly inside the parent so that the joint is closed
     base = P - D * (R[:, None] * 0.5)
-    return grow(base, D, L, rad, spec.segments, spec.tropism, spec.wobble, spec.taper, rng,
-                parent.level + 1)
+    return grow(
+        base, D, L, rad, spec.segments, spec.tropism, spec.wobble, spec.taper, rng, parent.level + 1
+    )
 
 
 def tube_mesh(b: StemBatch, sides: int):
@@ -187,8 +204,10 @@ def tube_mesh(b: StemBatch, sides: int):
     theta = np.linspace(0.0, 2 * np.pi, sides + 1)
     Bv = np.cross(b.tangents, b.normals)
     c, s = np.cos(theta), np.sin(theta)
-    radial = (c[None, None, :, None] * b.normals[:, :, None, :]
-              + s[None, None, :, None] * Bv[:, :, None, :])  # (M, n+1, sides+1, 3)
+    radial = (
+        c[None, None, :, None] * b.normals[:, :, None, :]
+        + s[None, None, :, None] * Bv[:, :, None, :]
+    )  # (M, n+1, sides+1, 3)
     pos = b.points[:, :, None, :] + b.radii[:, :, None, None] * radial
     seglen = np.linalg.norm(np.diff(b.points, axis=1), axis=2)
     arc = np.concatenate([np.zeros((M, 1)), np.cumsum(seglen, axis=1)], axis=1)
