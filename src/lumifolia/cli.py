@@ -7,9 +7,11 @@ object with ``--json``, or by the handler's ``format_text`` otherwise) or None.
 
 User errors (LumifoliaError) print one line on stderr and exit with code 2, and so does every
 failure of the environment (any OSError: read-only, full or missing folders, a path that is a
-file) and a bad option value (argparse errors are one line here too). With ``--json`` nothing
-but the one JSON object reaches stdout: file descriptor 1 points at stderr while the command
-runs (C libraries print to it) and the JSON is written to the real stdout afterwards.
+file; ``--cache-dir``, ``--out-dir`` and ``--out``'s folder are proven writable before the
+command starts) and a bad option value (argparse errors are one line here too). With
+``--json`` nothing but the one JSON object reaches stdout: file descriptor 1 points at stderr
+while the command runs (C libraries print to it) and the JSON is written to the real stdout
+afterwards.
 
 Option types for other areas (refuse NaN/Inf, out-of-range and over-limit values, with the
 option's name, before any work): :func:`finite_float`, :func:`float_in_range`,
@@ -254,6 +256,26 @@ def _one_line_warning(message, category, filename, lineno, line=None) -> str:  #
     return " ".join(f"lumifolia: warning: {message}".split()) + "\n"
 
 
+# Options naming where a command writes: checked before the handler runs (so a read-only,
+# full or file-blocked folder is refused before minutes of work, not after).
+_WRITE_TARGETS = (
+    ("cache_dir", "folder", "cache folder"),
+    ("out_dir", "folder", "output folder"),
+    ("out", "file", "output folder"),
+)
+
+
+def _preflight(args: argparse.Namespace) -> None:
+    from lumifolia.cache import ensure_writable_dir
+
+    for attr, kind, what in _WRITE_TARGETS:
+        value = getattr(args, attr, None)
+        if not isinstance(value, str | os.PathLike) or str(value) in ("", "-"):
+            continue
+        path = Path(value)
+        ensure_writable_dir(path if kind == "folder" else path.parent, what)
+
+
 def _error(text: str) -> int:
     print(" ".join(f"lumifolia: error: {text}".split()), file=sys.stderr)
     return 2
@@ -273,6 +295,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     captured = None
     try:
         with _stdout_to_stderr() if as_json else contextlib.nullcontext() as captured:
+            _preflight(args)
             result = handler(args)
     except LumifoliaError as exc:
         _pass_on(captured, sys.stderr)

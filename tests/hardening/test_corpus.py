@@ -177,7 +177,8 @@ def test_case(corpus, name):
             assert warn, f"want a warning line\n{shown}"
             for word in case.mention:
                 assert any(word in w for w in warn), f"no warning names {word!r}\n{shown}"
-    assert not [p for p in after if ".tmp" in Path(p).name], sorted(after)
+    # (only this call's files: a call killed for running on may have left one before)
+    assert not [p for p in after - before if ".tmp" in Path(p).name], sorted(after - before)
     if out is not None and out.exists() and case.absent:
         assert case.absent.encode() not in out.read_bytes(), "a file outside the model was embedded"
     growth = (r["maxrss_kb"] - r["base_rss_kb"]) * 1024

@@ -42,7 +42,9 @@ def _lumifolia_imports(path: Path) -> set[str]:
 
 @pytest.mark.parametrize("name", sorted(LOW_LEVEL))
 def test_low_level_modules_import_nothing_above_them(name):
-    assert _lumifolia_imports(SRC / f"{name}.py") <= LOW_LEVEL[name]
+    # the package itself and the module's own name (``python -m`` entry points) are not above
+    found = _lumifolia_imports(SRC / f"{name}.py") - {"lumifolia", f"lumifolia.{name}"}
+    assert found <= LOW_LEVEL[name]
 
 
 def test_importing_sh_does_not_load_the_sky_package():

@@ -242,3 +242,38 @@ def test_bad_option_values_give_one_line_naming_the_option(value):
 def test_limit_errors_are_lumifolia_errors():
     assert issubclass(limits.LimitError, LumifoliaError)
     assert issubclass(EnvironmentFault, LumifoliaError)
+
+
+def test_write_targets_are_checked_before_the_command_runs(tmp_path):
+    """--out under a file / --cache-dir that is a file: refused before the handler starts."""
+    (tmp_path / "blocker").write_text("x")
+    code = _FAKE.replace(
+        '    t.add_argument("what")',
+        '    t.add_argument("what")\n'
+        '    t.add_argument("--out")\n'
+        '    t.add_argument("--cache-dir")',
+    )
+    for opt, value in (
+        ("--out", tmp_path / "blocker" / "x.png"),
+        ("--cache-dir", tmp_path / "blocker"),
+    ):
+        r = subprocess.run(
+            [sys.executable, "-c", code, "t", "noise", opt, str(value)],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert r.returncode == 2 and r.stdout == "", r.stderr
+        lines = r.stderr.splitlines()
+        assert (
+            len(lines) == 1 and "is a file, not a folder" in lines[0] and str(tmp_path) in lines[0]
+        )
+        assert "C library noise" not in r.stderr  # the handler never ran
+    out = tmp_path / "new" / "deep" / "x.png"
+    r = subprocess.run(
+        [sys.executable, "-c", code, "t", "noise", "--out", str(out), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 0 and out.parent.is_dir() and list(out.parent.iterdir()) == []
