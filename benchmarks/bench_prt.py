@@ -514,11 +514,18 @@ def bench_volume(
             ao_true = w.sum(axis=1) / np.pi
             y = sh.eval_basis(dd, order).reshape(points, rays, -1)
             proj = np.einsum("pk,pkj->pj", w, y)  # the point's true transfer (shadowed)
-            a_p = vol.cosine_visibility(p, ns)
             vn = mesh.normals[mesh.faces[f]].astype(np.float64) * sgn  # (P, 3, 3)
             vpos = mesh.positions[mesh.faces[f]].astype(np.float64)
-            a_v = vol.cosine_visibility(vpos.reshape(-1, 3), vn.reshape(-1, 3)).reshape(points, 3)
-            a_vi = np.einsum("pk,pk->p", b, a_v)
+            cell = float(np.min((vol.box[1] - vol.box[0]) / resolution))
+            a_p, a_vi = {}, {}
+            # Looked up at the point, and half a cell out along the side's normal (into the open
+            # space the side faces: the cells behind the leaf are the crown's darker inside).
+            for key, shift in (("", 0.0), ("_offset", 0.5 * cell)):
+                a_p[key] = np.clip(vol.cosine_visibility(p + shift * ns, ns), 0, None)
+                a_v = vol.cosine_visibility(
+                    (vpos + shift * vn).reshape(-1, 3), vn.reshape(-1, 3)
+                ).reshape(points, 3)
+                a_vi[key] = np.einsum("pk,pk->p", b, np.clip(a_v, 0, None))
             # The vertex's side matching this side of the face (vertex normals agree with it).
             t_v = tr.transfer.shadowed[mesh.faces[f], side].astype(np.float64)  # (P, 3, n²)
             t_i = np.einsum("pk,pkj->pj", b, t_v)
@@ -528,11 +535,10 @@ def bench_volume(
                 e_true = proj @ lum
                 e_vert = t_i @ lum
                 e_open = open_c @ lum
-                preds = {
-                    "vertex": e_vert,
-                    "volume": np.clip(a_p, 0, None) * e_open,
-                    "vertex_x_ratio": e_vert * np.clip(a_p, 0, None) / np.maximum(a_vi, 0.02),
-                }
+                preds = {"vertex": e_vert}
+                for key in a_p:
+                    preds["volume" + key] = a_p[key] * e_open
+                    preds["vertex_x_ratio" + key] = e_vert * a_p[key] / np.maximum(a_vi[key], 0.02)
                 groups = {"all": np.ones(points, bool)}
                 q1, q2 = np.quantile(ao_true, [1 / 3, 2 / 3])
                 groups["shaded (AO lowest third)"] = ao_true <= q1

@@ -29,6 +29,8 @@ def test_volume_under_an_opaque_square_matches_the_view_factor():
     # Off-centre cells (±0.15 m) see a slightly smaller roof; order-3 truncation adds ~1 %.
     np.testing.assert_allclose(got, want, atol=0.035)
     assert got.min() < 0.55 and got.max() > 0.7  # the field does vary with height
+    # The renderer's lookup, half a cell up, sees more of the roof: lower visibility.
+    assert np.all(vol.offset_visibility(c, up) <= got + 1e-6)
     # Looking down, nothing is in the way: the lower hemisphere is open.
     down = vol.cosine_visibility(c, -up)
     np.testing.assert_allclose(down, 1.0, atol=0.03)
@@ -52,6 +54,9 @@ def test_inside_a_closed_box_nothing_is_open_and_trilinear_matches_cells():
     c = v.cell_centres().reshape(-1, 3)
     np.testing.assert_allclose(v.sample(c), v.coeffs.reshape(-1, 9), atol=1e-6)
     np.testing.assert_allclose(v.cosine_visibility(c, np.tile([1.0, 0, 0], (27, 1))), 1, atol=2e-3)
+    vv = v.vertex_visibility(open_m)
+    assert vv.shape == (4, 2) and vv.dtype == np.float32
+    np.testing.assert_allclose(vv, 1.0, atol=5e-3)  # the leaf's corners, in the open, both sides
 
 
 def test_gl_layout_and_cache(tmp_path, recwarn):

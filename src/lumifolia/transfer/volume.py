@@ -94,6 +94,27 @@ class TransferVolume:
         c = sh.clamped_cosine_coeffs(np.asarray(normals, np.float64).reshape(-1, 3), self.order)
         return np.einsum("pj,pj->p", v, c) / np.pi
 
+    def cell_size(self) -> float:
+        """The smallest edge of a cell (m): the renderer's lookup offset is half of it."""
+        return float(np.min((self.box[1] - self.box[0]) / np.array(self.resolution[::-1])))
+
+    def offset_visibility(self, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """A(p + ½ cell · n, n), clamped at 0: the lookup the renderer makes (docs/prt.md: half a
+        cell out along the side's normal, so the cells behind the leaf do not darken it)."""
+        p = np.asarray(points, np.float64).reshape(-1, 3)
+        n = np.asarray(normals, np.float64).reshape(-1, 3)
+        return np.clip(self.cosine_visibility(p + 0.5 * self.cell_size() * n, n), 0.0, None)
+
+    def vertex_visibility(self, model: PlantModel) -> np.ndarray:
+        """(V, 2) float32: offset_visibility at each vertex for side 0 (+n) and side 1 (-n), the
+        denominator of the renderer's ratio, baked per vertex (all parts, part order)."""
+        pos = np.concatenate([np.asarray(q.positions, np.float64) for q in model.parts])
+        nrm = np.concatenate([np.asarray(q.normals, np.float64) for q in model.parts])
+        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
+        return np.stack(
+            [self.offset_visibility(pos, nrm), self.offset_visibility(pos, -nrm)], axis=1
+        ).astype(np.float32)
+
     def texture_slices(self) -> list[np.ndarray]:
         """The GL layout (module doc): RGBA float16 arrays (Nz, Ny, Nx, 4), 4 coefficients each."""
         n2 = self.coeffs.shape[3]
