@@ -453,3 +453,19 @@ def test_bounds_and_layers_errors(tmp_path, dem):
         scene_file(tmp_path, "two.gpkg", SURVEY + 'layer = "b"\n'), model_loader=model_loader
     )
     assert s.n_instances == 2
+
+
+def test_scene_crs_overrides_a_wrong_file_crs(tmp_path, dem):
+    """A file labelled EPSG:3857 that really holds UTM coordinates: crs = "EPSG:32632" wins."""
+    e, n = utm_points()
+    write_points(tmp_path / "t.gpkg", e, n, "EPSG:3857", tree_fields())
+    f = scene_file(tmp_path, "t.gpkg", SURVEY)
+    with pytest.warns(SceneWarning, match="6 of 6 points lie off the terrain"):
+        assert load_scene(f, model_loader=model_loader).n_instances == 0
+    f = scene_file(tmp_path, "t.gpkg", SURVEY + 'crs = "EPSG:32632"\n')
+    with pytest.warns(SceneWarning):
+        s = load_scene(f, model_loader=model_loader)
+    check_placed(s, e, n, tree_fields()["height"])
+    f = scene_file(tmp_path, "t.gpkg", SURVEY + 'crs = "EPSG:99999999"\n')
+    with pytest.raises(InputFileError, match=r"instances\.survey\[0\]\.crs: unknown CRS"):
+        load_scene(f, model_loader=model_loader)
