@@ -221,8 +221,29 @@ def _flush_c_stdio() -> None:
         ctypes.CDLL(None).fflush(None)
 
 
+class _Captured(io.TextIOWrapper):
+    """sys.stdout while a --json command runs: text is kept; file-descriptor users get stderr.
+
+    (A StringIO has no ``buffer`` and its ``fileno()`` raises io.UnsupportedOperation, an
+    OSError that the CLI would report as a user error.)
+    """
+
+    def __init__(self) -> None:
+        super().__init__(io.BytesIO(), encoding="utf-8", errors="replace", write_through=True)
+
+    def fileno(self) -> int:
+        return 2
+
+    def isatty(self) -> bool:
+        return False
+
+    def getvalue(self) -> str:
+        self.flush()
+        return self.buffer.getvalue().decode("utf-8", "replace")
+
+
 @contextlib.contextmanager
-def _stdout_to_stderr() -> Iterator[io.StringIO]:
+def _stdout_to_stderr() -> Iterator[_Captured]:
     """While the block runs, C-level stdout (fd 1) goes to stderr and Python's is captured.
 
     The captured Python text is handed back: a handler that printed its own JSON answer and
@@ -236,7 +257,7 @@ def _stdout_to_stderr() -> Iterator[io.StringIO]:
         os.dup2(2, 1)
     except OSError:  # no fd 1 (embedded): Python-level redirect only
         saved_fd = None
-    captured = io.StringIO()
+    captured = _Captured()
     sys.stdout = captured
     try:
         yield captured
@@ -326,7 +347,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-def _pass_on(captured: io.StringIO | None, stream: Any) -> None:
+def _pass_on(captured: _Captured | None, stream: Any) -> None:
     if captured is not None and captured.getvalue():
         stream.write(captured.getvalue())
         stream.flush()

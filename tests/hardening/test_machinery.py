@@ -192,6 +192,7 @@ def build():
         if args.what == "noise":
             os.write(1, b"C library noise on fd 1\\n")
             print("python print during the command")
+            os.write(sys.stdout.fileno(), b"written to sys.stdout's descriptor\\n")
             return {"ok": True}
         if args.what == "own":
             sys.stdout.write('{"own": 1}\\n')
@@ -218,6 +219,7 @@ def test_json_stdout_holds_only_the_json_object():
     assert r.returncode == 0
     assert json.loads(r.stdout) == {"ok": True}
     assert "C library noise" in r.stderr and "python print" in r.stderr
+    assert "sys.stdout's descriptor" in r.stderr
     r = _run("t", "own", "--json")  # a handler that prints its own answer still works
     assert r.returncode == 0 and json.loads(r.stdout) == {"own": 1}
 
