@@ -33,8 +33,6 @@ FIGURES = ROOT / "docs" / "figures"
 SHARED_SKIES = (ROOT / ".." / "shared" / "data" / "skies").resolve()
 PY = sys.executable
 
-import lumifolia.sky  # noqa: F401,E402  first: scene/types.py reaches the sky through render
-
 T = importlib.import_module("lumifolia.render.tonemap")
 
 

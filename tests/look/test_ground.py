@@ -247,3 +247,59 @@ def test_grey_material_under_a_constant_sky_is_rho_times_l(gl_ctx):
     np.testing.assert_allclose(got, np.broadcast_to(rho * radiance, got.shape), rtol=1e-5)
     ta.release()
     tn.release()
+
+
+def test_ground_surface_equals_the_separate_functions(gl_ctx, tex):
+    n = tex.albedo.shape[1]
+    pad = np.ones(tex.albedo.shape[:3] + (1,), np.float32)
+    arrays = []
+    for maps in (tex.albedo, tex.normal):
+        a = gl_ctx.texture_array(
+            (n, n, 4), 4, np.concatenate([maps, pad], -1).astype(np.float32).tobytes(), dtype="f4"
+        )
+        a.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        arrays.append(a)
+    rng = np.random.default_rng(11)
+    m = 1024
+    w = rng.random((m, 4)) * (rng.random((m, 4)) > 0.4)
+    w[w.sum(1) == 0, 2] = 1.0
+    w /= w.sum(1, keepdims=True)
+    in0 = np.concatenate([rng.uniform(-300, 300, (m, 2)), np.zeros((m, 2))], 1)
+    means = ", ".join(f"vec3({a:.9g}, {b:.9g}, {c:.9g})" for a, b, c in tex.mean)
+    prelude = (
+        "uniform sampler2DArray u_a; uniform sampler2DArray u_n;\n"
+        f"const vec3 MEANS[4] = vec3[4]({means});\n"
+        "const float TILES[4] = float[4](1.5, 2.0, 4.0, 2.5);\n"
+        "vec3 both(vec2 xz, vec4 w, bool want_normal) {\n"
+        "    vec3 a, nn;\n"
+        "    ground_surface(u_a, u_n, MEANS, TILES, xz, w, vec3(0, 1, 0), vec3(1, 0, 0),"
+        " vec3(0, 0, 1), a, nn);\n"
+        "    return want_normal ? nn : a;\n}"
+    )
+    textures = {"u_a": arrays[0], "u_n": arrays[1]}
+
+    def run(expr: str) -> np.ndarray:
+        return evaluate(
+            gl_ctx,
+            ["ground_material.glsl"],
+            f"vec4({expr}, 1.0)",
+            [in0, w],
+            textures=textures,
+            prelude=prelude,
+        )[:, :3]
+
+    a_sep = run("ground_albedo(u_a, MEANS, TILES, in0.xy, in1)")
+    n_sep = run(
+        "ground_normal(u_n, TILES, in0.xy, in1, vec3(0, 1, 0), vec3(1, 0, 0), vec3(0, 0, 1))"
+    )
+    np.testing.assert_allclose(run("both(in0.xy, in1, false)"), a_sep, atol=1e-6)
+    np.testing.assert_allclose(run("both(in0.xy, in1, true)"), n_sep, atol=1e-6)
+    # and the blended albedo is the weighted sum of the per-class numpy tiling
+    want = sum(
+        w[:, k : k + 1]
+        * np.maximum(hex_tile(tex.albedo[k], in0[:, :2] / t, tex.mean[k], seed=k), 0)
+        for k, t in enumerate((1.5, 2.0, 4.0, 2.5))
+    )
+    assert np.quantile(np.abs(a_sep - want).max(1), 0.99) < 2e-3
+    for a in arrays:
+        a.release()

@@ -82,3 +82,32 @@ vec3 ground_normal(sampler2DArray tex, float tiles[GROUND_CLASSES], vec2 xz, vec
     float z = sqrt(max(1.0 - dot(xy, xy), 0.0));
     return normalize(xy.x * T + xy.y * B + z * N);
 }
+
+// Both at once (what the forward pass wants): one grid and one set of offsets per class feed
+// the albedo and the normal lookups. Same results as ground_albedo + ground_normal.
+void ground_surface(sampler2DArray alb_tex, sampler2DArray nrm_tex, vec3 means[GROUND_CLASSES],
+                    float tiles[GROUND_CLASSES], vec2 xz, vec4 weights, vec3 N, vec3 T, vec3 B,
+                    out vec3 albedo, out vec3 normal) {
+    albedo = vec3(0.0);
+    vec2 xy = vec2(0.0);
+    for (int k = 0; k < GROUND_CLASSES; ++k) {
+        if (weights[k] <= 0.0) continue;
+        vec2 uv = xz / tiles[k];
+        vec3 w; ivec2 v1, v2, v3;
+        ground_triangle_grid(uv, 1.0, w, v1, v2, v3);
+        vec2 dx = dFdx(uv), dy = dFdy(uv);
+        vec3 o1 = vec3(uv + ground_vertex_offset(v1, uint(k)), float(k));
+        vec3 o2 = vec3(uv + ground_vertex_offset(v2, uint(k)), float(k));
+        vec3 o3 = vec3(uv + ground_vertex_offset(v3, uint(k)), float(k));
+        float norm = inversesqrt(dot(w, w));
+        vec3 dev = w.x * (textureGrad(alb_tex, o1, dx, dy).rgb - means[k])
+                 + w.y * (textureGrad(alb_tex, o2, dx, dy).rgb - means[k])
+                 + w.z * (textureGrad(alb_tex, o3, dx, dy).rgb - means[k]);
+        albedo += weights[k] * max(means[k] + dev * norm, vec3(0.0));
+        vec2 s = w.x * textureGrad(nrm_tex, o1, dx, dy).xy + w.y * textureGrad(nrm_tex, o2, dx, dy).xy
+               + w.z * textureGrad(nrm_tex, o3, dx, dy).xy;
+        xy += weights[k] * s * norm;
+    }
+    float z = sqrt(max(1.0 - dot(xy, xy), 0.0));
+    normal = normalize(xy.x * T + xy.y * B + z * N);
+}
