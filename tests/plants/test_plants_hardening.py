@@ -191,3 +191,40 @@ def test_nan_and_inf_vertices_name_the_file(tmp_path, capsys):
         load_plant(obj)
     _one_line_error(capsys, ["plant", "info", str(obj)], "inf.obj")
     assert np.isfinite(load_plant("grass").bounds).all()
+
+
+def test_zero_area_only_obj_is_an_error(tmp_path, capsys):
+    """Colinear corners (distinct, zero area) are kept one by one, but a model of nothing else
+    draws nothing: an error naming the file."""
+    p = tmp_path / "line.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\nf 1 1 2\n")
+    with pytest.raises(InputFileError, match=r"line.obj: all 2 triangles are degenerate"):
+        load_plant(p)
+    _one_line_error(capsys, ["plant", "info", str(p)], "line.obj")
+
+
+def test_failed_load_prints_only_its_error(tmp_path, capsys):
+    """Warnings are held until the model loads: a binary file gives one line, the error."""
+    p = tmp_path / "bin.obj"
+    p.write_bytes(b"v 0 0 0\n\xff\xfe\x00 garbage\nv 1 \x00 2\nf 1 2 3")
+    _one_line_error(capsys, ["plant", "info", str(p)], "bin.obj")
+
+
+@pytest.mark.parametrize(
+    "body,needle",
+    [
+        ('model = "m.obj"\nscale = nan\n', "scale must be a positive finite number"),
+        ('model = "m.obj"\nscale = inf\n', "scale must be a positive finite number"),
+        ('model = "m.obj"\nup_axis = "x"\n', "up_axis must be"),
+        ('species = "grass"\n[params]\nblades = 1e8\n', "LUMIFOLIA_MAX_BLADES"),
+        ('species = "grass"\n[params]\nheight = -1\n', "height must be > 0"),
+    ],
+)
+def test_species_file_errors_name_the_file(tmp_path, capsys, body, needle):
+    (tmp_path / "m.obj").write_text(QUAD + FACE)
+    t = tmp_path / "s.toml"
+    t.write_text(body)
+    with pytest.raises(Exception, match=needle) as e:
+        load_plant(t)
+    assert str(e.value).startswith(str(t))
+    _one_line_error(capsys, ["plant", "info", str(t)], "s.toml", needle)

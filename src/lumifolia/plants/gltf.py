@@ -38,7 +38,7 @@ from lumifolia.errors import InputFileError
 from lumifolia.limits import check_limit
 from lumifolia.materials import Material, f0_from_ior, roughness_from_gltf
 from lumifolia.plants.gltf_data import GltfFile, image_bytes, read_accessor, read_container
-from lumifolia.plants.mesh import make_part, warn
+from lumifolia.plants.mesh import check_some_area, make_part, warn
 from lumifolia.plants.model import PlantModel
 
 TRIANGLE_MODES = (4, 5, 6)
@@ -464,5 +464,6 @@ def _load(g: GltfFile, path: Path, max_texture_size: int) -> PlantModel:
         warn(f"{path}: {skipped} primitives of points or lines skipped (plants are triangles)")
     if not parts:
         raise InputFileError(path, "no triangles in the glTF scene (empty, or all degenerate)")
+    check_some_area(path, parts, total)
     name = path.stem if path.stem != "scene" else path.parent.name
     return PlantModel(name=name, parts=parts, source=path, meta={"format": "gltf"})

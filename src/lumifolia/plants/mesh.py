@@ -15,7 +15,12 @@ import numpy as np
 
 from lumifolia.errors import InputFileError, LumifoliaError
 from lumifolia.materials import Material
-from lumifolia.plants.geometry import compute_tangents, planar_uvs, unit_normals
+from lumifolia.plants.geometry import (
+    compute_tangents,
+    planar_uvs,
+    triangle_areas,
+    unit_normals,
+)
 from lumifolia.plants.model import MeshPart, PlantModel
 
 #: Triangles with an area below this (m²) are "zero-area"; they are kept (see make_part).
@@ -100,6 +105,15 @@ def make_part(
         faces=f.astype(np.int32),
         uv_missing=miss if miss is not None and miss.any() else None,
     )
+
+
+def check_some_area(path: str | Path, parts: list[MeshPart], n_faces: int) -> None:
+    """Zero-area triangles with distinct corners are kept (they keep a source's count), but a
+    model made only of them draws nothing: an error, not an invisible plant."""
+    if all(float(triangle_areas(p.positions, p.faces).max()) < DEGENERATE_AREA for p in parts):
+        raise InputFileError(
+            path, f"all {n_faces} triangles are degenerate (zero area): nothing to draw"
+        )
 
 
 def transform_model(model: PlantModel, matrix3: np.ndarray, offset=(0.0, 0.0, 0.0)) -> PlantModel:

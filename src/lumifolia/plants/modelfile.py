@@ -3,6 +3,7 @@ species_file.py, so that both use it without importing each other."""
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +39,35 @@ def load_model_file(
     """
     if unknown:
         raise LumifoliaError(f"load_plant: unknown options {sorted(unknown)} for {path}")
+    # repair warnings are held back until the model has loaded: a file that fails gives its
+    # one error line, not warnings about lines it never got past (CLI: one line on stderr)
+    with warnings.catch_warnings(record=True) as held:
+        warnings.simplefilter("always")
+        model = _load(
+            path,
+            max_texture_size,
+            allowed_roots,
+            leaf_split,
+            material_overrides,
+            override_base,
+            normal_maps,
+            normal_strength,
+        )
+    for w in held:
+        warnings.warn(w.message, w.category, stacklevel=2)
+    return orient(model, up_axis, scale, recenter_model=recenter)
+
+
+def _load(
+    path,
+    max_texture_size,
+    allowed_roots,
+    leaf_split,
+    material_overrides,
+    override_base,
+    normal_maps,
+    normal_strength,
+) -> PlantModel:
     from lumifolia.plants.leafsplit import SplitSettings, split_mixed_parts
     from lumifolia.plants.materials_io import add_generated_normal_maps, finish_all
 
@@ -67,7 +97,7 @@ def load_model_file(
     split_mixed_parts(model, settings, where=path)
     if normal_maps:
         add_generated_normal_maps(model, normal_strength)
-    return orient(model, up_axis, scale, recenter_model=recenter)
+    return model
 
 
 def orient(model: PlantModel, up_axis: str, scale: float, *, recenter_model: bool) -> PlantModel:

@@ -34,7 +34,7 @@ from lumifolia.limits import check_limit
 from lumifolia.materials import Material
 from lumifolia.plants.confine import resolve_reference
 from lumifolia.plants.materials_io import bind_color_texture
-from lumifolia.plants.mesh import make_part, warn
+from lumifolia.plants.mesh import check_some_area, make_part, warn
 from lumifolia.plants.model import PlantModel
 
 #: Map-statement options and how many numbers follow each (MTL spec; -o/-s/-t take 1–3).
@@ -346,6 +346,7 @@ def load_obj(path: str | Path, *, max_texture_size: int = 1024, allowed_roots=()
         raise InputFileError(
             path, f"all {n_faces} triangles are degenerate (a corner repeated): nothing to draw"
         )
+    check_some_area(path, parts, n_faces)
     return PlantModel(name=path.stem, parts=parts, source=path, meta={"format": "obj"})
 
 

@@ -32,12 +32,14 @@ folder beside a development checkout (``<checkout>/../shared/data``).
 
 from __future__ import annotations
 
+import math
 import os
 import tomllib
 from importlib import resources
 from pathlib import Path
 
 from lumifolia.errors import InputFileError, LumifoliaError
+from lumifolia.limits import LimitError
 from lumifolia.plants.builtin import build_species
 from lumifolia.plants.model import PlantModel
 from lumifolia.plants.modelfile import load_model_file, orient
@@ -122,7 +124,11 @@ def load_species_file(
         raise InputFileError(path, "paths must be 'data' or 'file'")
     # explicit arguments win over the file; the file wins over defaults
     ua = up_axis if up_axis not in (None, "y") else doc.get("up_axis", "y")
-    sc = scale if scale not in (None, 1.0) else float(doc.get("scale", 1.0))
+    sc = scale if scale not in (None, 1.0) else doc.get("scale", 1.0)
+    if isinstance(sc, bool) or not isinstance(sc, (int, float)) or not math.isfinite(sc) or sc <= 0:
+        raise InputFileError(path, f"scale must be a positive finite number, got {sc!r}")
+    if ua not in ("y", "z"):
+        raise InputFileError(path, f"up_axis must be 'y' or 'z', got {ua!r}")
     materials = doc.get("materials", {})
     if not isinstance(materials, dict) or not all(isinstance(v, dict) for v in materials.values()):
         raise InputFileError(path, "[materials.NAME] tables expected")
@@ -133,7 +139,14 @@ def load_species_file(
         params = dict(doc.get("params", {}))
         params.update({k: v for k, v in options.items() if k not in ("recenter",)})
         seed = params.pop("seed", doc.get("seed", 0))
-        model = build_species(doc["species"], seed, **params)
+        try:
+            model = build_species(doc["species"], seed, **params)
+        except LimitError as exc:  # name the file that asked for it
+            raise LimitError(f"{path}: {exc}") from None
+        except InputFileError:
+            raise
+        except LumifoliaError as exc:
+            raise InputFileError(path, str(exc)) from None
         if materials:
             from lumifolia.plants.materials_io import apply_overrides
 
