@@ -69,3 +69,38 @@ def test_two_prt_runs_at_once_share_one_cache(tmp_path):
         [*cmd, str(shared)], capture_output=True, text=True, env=_env(tmp_path), timeout=300
     )
     assert again.returncode == 0 and json.loads(again.stdout)["cached"] is True, again.stderr
+
+
+def test_two_bakes_of_one_scene_at_once_share_one_cache(tmp_path):
+    """Both bakes succeed and agree; a third finds every part cached (every entry whole)."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[2]
+    spec = importlib.util.spec_from_file_location("mbi", root / "scripts" / "make_bad_inputs.py")
+    gen = importlib.util.module_from_spec(spec)
+    sys.modules["mbi"] = gen
+    spec.loader.exec_module(gen)
+    (tmp_path / "plants.csv").write_text(gen.CSV)
+    scene = gen._scene(tmp_path / "scene.toml")
+    cache = tmp_path / "bake-cache"
+    cmd = [sys.executable, "-m", "lumifolia.cli", "bake", str(scene), "--quality", "draft"]
+    cmd += ["--no-lod", "--cache-dir", str(cache), "--json"]
+    runs = [
+        subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(tmp_path)
+        )
+        for _ in range(2)
+    ]
+    results = []
+    for p in runs:
+        out, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+        results.append(json.loads(out))
+    assert results[0]["parts"] == results[1]["parts"]
+    again = subprocess.run(cmd, capture_output=True, text=True, env=_env(tmp_path), timeout=300)
+    assert again.returncode == 0, again.stderr
+    hits = json.loads(again.stdout)["cache_hits"]
+    assert hits and all(hits.values()), hits
+    assert not [p for p in cache.rglob("*") if ".tmp" in p.name]
+    for entry in cache.rglob("*.npz"):
+        load_npz(entry)  # every entry is a whole file
