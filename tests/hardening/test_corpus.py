@@ -34,7 +34,8 @@ ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 MEMORY_BOUND = 600 * 2**20  # peak resident growth of one bad-input call over the CLI's own
 ADDRESS_GUARD = 3 * 2**30  # RLIMIT_AS headroom over the CLI's own address space
-TIMEOUT_S = 15  # a bad-input call fails in well under a second; 15 s means it ran on
+TIMEOUT_S = 10  # a bad-input call fails in about a second; 10 s means it ran on
+TIMEOUT_OK_S = 90  # the valid inputs really do the work (a loaded machine: seconds)
 
 
 def _load_generator():
@@ -122,7 +123,7 @@ def _run(corpus, case) -> dict:
         "cwd": str(root / "files"),
         "stdout": str(so),
         "stderr": str(se),
-        "timeout_s": TIMEOUT_S,
+        "timeout_s": TIMEOUT_S if case.expect == "error" else TIMEOUT_OK_S,
         "memory_bytes": ADDRESS_GUARD,
     }
     server = corpus["server"]
@@ -155,7 +156,7 @@ def test_case(corpus, name):
     err = r["stderr"]
     shown = f"rc={r['rc']}\nstderr:\n{err[-3000:]}\nstdout:\n{r['stdout'][:500]}"
     assert "Traceback" not in err, shown
-    assert r["rc"] not in (-14, 124), f"ran past {TIMEOUT_S} s\n{shown}"  # -14: SIGALRM
+    assert r["rc"] not in (-14, 124), f"ran past its time limit\n{shown}"  # -14: SIGALRM
     lines = [line for line in err.splitlines() if line.strip()]
     if case.expect == "error":
         assert r["rc"] == 2, shown
