@@ -339,8 +339,8 @@ def load_terrain(
                 drape_path, "a land-cover raster needs a CRS and a georeferenced DEM to be draped"
             )
         else:
-            colors = read_color_map(drape_path)
-            meta = {"file": str(drape_path), "stretched": True}
+            colors = _pow2_image(read_color_map(drape_path))
+            meta = {"file": str(drape_path), "stretched": True, "texture": list(colors.shape[:2])}
     t = terrain_from_heights(
         heights,
         spacing,
@@ -354,6 +354,22 @@ def load_terrain(
     if meta:
         t.meta["drape"] = meta
     return t
+
+
+def _pow2_image(img: np.ndarray) -> np.ndarray:
+    """Resize (bilinear, per channel) to power-of-two sides: the renderer's mipmap builder
+    halves each level and fails on odd sizes (see scene/raster.py drape)."""
+    from PIL import Image
+
+    h, w = img.shape[:2]
+    h2, w2 = (1 << max(int(np.ceil(np.log2(max(n, 2)))), 1) for n in (h, w))
+    if (h2, w2) == (h, w):
+        return img
+    chans = [
+        np.asarray(Image.fromarray(np.ascontiguousarray(img[..., c]), "F").resize((w2, h2), 2))
+        for c in range(img.shape[2])
+    ]
+    return np.stack(chans, -1).astype(np.float32)
 
 
 def _fill_uncovered(

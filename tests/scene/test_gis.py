@@ -323,6 +323,7 @@ def test_land_cover_in_another_crs_is_reprojected(tmp_path, dem):
     assert t.meta["drape"]["covered_fraction"] == 1.0
     tex = t.color_texture
     h, w = tex.shape[:2]
+    assert h & (h - 1) == 0 and w & (w - 1) == 0  # powers of two (GPU mipmaps)
     # texture spans E 480012.5 … 480987.5: the split at 480500 is at u = 0.5
     u_split = (480500.0 - 480012.5) / 975.0
     cols_grass = np.all(np.isclose(tex, GRASS_ALBEDO, atol=1e-6), axis=(0, 2))

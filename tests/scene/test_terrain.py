@@ -108,3 +108,21 @@ def test_bad_heightmaps(tmp_path):
         read_heightmap(tmp_path / "x.txt") if (tmp_path / "x.txt").write_text("1") else None
     with pytest.raises(InputFileError, match="window"):
         read_heightmap(nan, window=(0, 0, 10, 10))
+
+
+def test_stretched_colour_map_power_of_two_and_srgb(tmp_path):
+    """A 5×7 sRGB image stretched over a grid: resized to 8×8 (GPU mipmaps halve), decoded to
+    linear; west vertices get the west colour, east the east colour."""
+    img = np.zeros((5, 7, 3), np.uint8)
+    img[:, :3] = (200, 30, 30)
+    img[:, 4:] = (30, 30, 200)
+    Image.fromarray(img).save(tmp_path / "c.png")
+    h = np.zeros((11, 11), np.float32)
+    Image.fromarray(h.astype(np.uint16)).save(tmp_path / "h.png")
+    t = load_terrain(tmp_path / "h.png", spacing=10.0, color_map=tmp_path / "c.png")
+    assert t.color_texture.shape == (8, 8, 3)
+    lin = lambda v: ((v / 255 + 0.055) / 1.055) ** 2.4  # noqa: E731
+    west = t.albedo[t.positions[:, 0] < -40]
+    east = t.albedo[t.positions[:, 0] > 40]
+    assert np.allclose(west, [lin(200), lin(30), lin(30)], atol=1e-3)
+    assert np.allclose(east, [lin(30), lin(30), lin(200)], atol=1e-3)
