@@ -97,3 +97,23 @@ def test_damaged_reference_cache_heals(mi, tmp_path, caplog):
         assert any("removed" in r.getMessage() for r in caplog.records)
         np.testing.assert_allclose(again.image, good.image, rtol=1e-6, atol=1e-7)
         assert render_reference(scene, **kw).cached_spp == 8
+
+
+def test_wavefront_mode_for_many_instances_gives_the_same_image(mi, tmp_path):
+    """Scenes above WAVEFRONT_INSTANCES render with Dr.Jit's loops and calls evaluated (the
+    traced kernel grows with every instance); the image must be the one symbolic mode gives."""
+    from lumifolia.reference.pathtrace import WAVEFRONT_INSTANCES
+
+    scene = scenes.build("tiny")
+    n = WAVEFRONT_INSTANCES + 1
+    xf = np.repeat(np.eye(4, dtype=np.float32)[None], n, 0)
+    xf[:, 0, 3] = np.linspace(-3.0, 3.0, n)
+    xf[:, 2, 3] = -2.0 * (np.arange(n) % 4)
+    xf[:, :3, :3] *= 0.3
+    scene.species[0].world_from_object = xf
+    kw = dict(width=32, height=24, spp=8, spp_per_pass=8, progress=False, cache_dir=tmp_path)
+    wave = render_reference(scene, **kw)
+    d = export_scene(scene, None, 32, 24, 8)
+    symbolic = np.array(mi.render(mi.load_dict(d), spp=8, seed=0))[..., :3]
+    assert np.isfinite(wave.image).all() and wave.image.mean() > 0.05
+    np.testing.assert_allclose(wave.image, symbolic, rtol=1e-4, atol=1e-4)

@@ -162,7 +162,7 @@ def compare(
 
     from lumifolia.bake import bake
     from lumifolia.reference.mitsuba_export import export_scene
-    from lumifolia.reference.pathtrace import render_reference, write_exr
+    from lumifolia.reference.pathtrace import jit_mode, render_reference, write_exr
     from lumifolia.reference.regions import first_hits
 
     t_start = time.perf_counter()
@@ -191,9 +191,10 @@ def compare(
         progress=progress,
         variant=variant,
     )
-    mask, hit_points = first_hits(
-        mi.load_dict(export_scene(scene, cam, width, height, 1, max_depth, variant=variant))
-    )
+    with jit_mode(scene):
+        mask, hit_points = first_hits(
+            mi.load_dict(export_scene(scene, cam, width, height, 1, max_depth, variant=variant))
+        )
     images, seconds = {}, {"bake": t_baked - t_start, "reference": ref.seconds}
     level_images: dict[str, np.ndarray | None] = {}
     for mode in MODES:

@@ -11,6 +11,7 @@ from the cache at once. A damaged file is reported, removed and rendered again
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from dataclasses import dataclass
@@ -31,6 +32,28 @@ from lumifolia.scene.types import Camera, Scene
 
 # Bump when the exporter or the BSDF changes what a reference means.
 REFERENCE_VERSION = 3
+# Above this many plant instances Dr.Jit runs the path tracer in wavefront mode (loops and
+# virtual calls evaluated, not traced into one kernel). Measured on the default meadow (2,654
+# instances): traced symbolically, the shape dispatch inlines every instance's surface
+# interaction into one kernel and the first 16-spp pass at 320×240 had not finished after
+# 25 minutes (single-threaded tracing, 3.9 GB); in wavefront mode a pass takes about a minute.
+WAVEFRONT_INSTANCES = 64
+
+
+@contextlib.contextmanager
+def jit_mode(scene: Scene):
+    """Dr.Jit's evaluation mode for ``scene``: symbolic (one fused kernel, the default) for
+    small scenes, wavefront for scenes with many instances (see WAVEFRONT_INSTANCES)."""
+    import drjit as dr
+
+    if scene.n_instances <= WAVEFRONT_INSTANCES:
+        yield
+        return
+    with (
+        dr.scoped_set_flag(dr.JitFlag.SymbolicCalls, False),
+        dr.scoped_set_flag(dr.JitFlag.SymbolicLoops, False),
+    ):
+        yield
 
 
 @dataclass
@@ -182,7 +205,9 @@ def render_reference(
         for k in range(n_done, n_total):
             if max_passes is not None and new >= max_passes:
                 break
-            img = np.array(mi.render(mi_scene, spp=spp_per_pass, seed=k), dtype=np.float64)[..., :3]
+            with jit_mode(scene):
+                img = mi.render(mi_scene, spp=spp_per_pass, seed=k)
+                img = np.array(img, dtype=np.float64)[..., :3]
             total += img * spp_per_pass
             done += spp_per_pass
             new += 1
