@@ -359,12 +359,17 @@ def test_decoding_peak_memory_per_pixel(tmp_path):
     assert cv2.imwrite(str(tmp_path / "big.hdr"), sky)
     assert (tmp_path / "big.hdr").stat().st_size < 2_000_000  # run-length encoded: small file
     code = (
-        "import resource, sys, numpy as np\n"
+        "import sys, numpy as np\n"
         "from lumifolia.sky import load_hdr, load_skylight\n"
         "import cv2, scipy.ndimage\n"
-        "r = lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024\n"
-        "base = r(); img = load_hdr(sys.argv[1]); load = r() - base\n"
-        "del img; load_skylight(sys.argv[1]); full = r() - base\n"
+        "def st(k):\n"
+        "    return [int(x.split()[1]) * 1024 for x in open('/proc/self/status')\n"
+        "            if x.startswith(k + ':')][0]\n"
+        "def start():  # peak (VmHWM) reset to the current size: imports do not count\n"
+        "    open('/proc/self/clear_refs', 'w').write('5')\n"
+        "    return st('VmRSS')\n"
+        "base = start(); img = load_hdr(sys.argv[1]); load = st('VmHWM') - base\n"
+        "del img; base = start(); load_skylight(sys.argv[1]); full = st('VmHWM') - base\n"
         f"print(load / {h * w}, full / {h * w})\n"
     )
     out = subprocess.run(
