@@ -14,6 +14,9 @@ from lumifolia.errors import LumifoliaError
 DEFAULT_SPP = 64
 DEFAULT_WIDTH = 320
 DEFAULT_HEIGHT = 240
+# Without SCENE: the default meadow cut to its 64 nearest plants in view (Mitsuba compiles
+# per instance; all 2,654 cost tens of minutes before the first sample on 2 cores).
+DEFAULT_MAX_INSTANCES = 64
 
 
 def register(subparsers) -> None:
@@ -54,6 +57,14 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--cache-dir", type=Path, default=None, help="bake cache root (default: the user's)"
+    )
+    p.add_argument(
+        "--max-instances",
+        type=int,
+        default=None,
+        help="keep only the N plants nearest the camera in its view (both renderers get the "
+        f"same cut scene); default {DEFAULT_MAX_INSTANCES} without SCENE, all with one; "
+        "0 = all",
     )
     p.add_argument("--out-dir", type=Path, default=Path("compare_out"))
     p.add_argument(
@@ -105,6 +116,18 @@ def _run(args: argparse.Namespace) -> dict:
         except TypeError as exc:
             raise LumifoliaError(f"--set: unknown render setting ({exc})") from exc
     scene = load_compare_scene(args.scene)
+    limit = args.max_instances
+    if limit is None:
+        limit = DEFAULT_MAX_INSTANCES if args.scene is None else 0
+    if limit < 0:
+        raise LumifoliaError("--max-instances must be ≥ 0 (0 = all)")
+    if limit:
+        from lumifolia.reference.mitsuba_export import resolve_camera
+        from lumifolia.reference.subset import visible_nearest
+
+        scene = visible_nearest(
+            scene, resolve_camera(scene, args.camera), args.width, args.height, limit
+        )
     return compare(
         scene,
         args.camera,
