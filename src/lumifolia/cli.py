@@ -303,9 +303,17 @@ def _error(text: str) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    saved = warnings.formatwarning
+    warnings.formatwarning = _one_line_warning  # a warning is one line, like an error
+    try:
+        return _main(argv)
+    finally:
+        warnings.formatwarning = saved  # callers in-process (tests) keep their own format
+
+
+def _main(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     _numba_cache_fallback()
-    warnings.formatwarning = _one_line_warning  # a warning is one line, like an error
     parser = build_parser()
     args = parser.parse_args(argv)
     handler = getattr(args, "_handler", None)
