@@ -20,8 +20,9 @@ Validation policy (docs/sky.md):
   A map with more than :data:`MAX_NONFINITE_FRACTION` of its pixels NaN/Inf is refused:
   that is a broken file, not a few bad pixels (an all-NaN sky must not light a scene black).
 
-Memory: decoding holds the float32 image once (12 bytes a pixel; the BGR→RGB swap is done
-in place), plus what the codec keeps per row; docs/limits.md has the measured peak.
+Memory: we hold the float32 image once (12 bytes a pixel; the BGR→RGB swap is done in
+place); OpenCV's RGBE decoder briefly holds a second copy (24 bytes a pixel at the peak,
+measured in docs/limits.md).
 """
 
 from __future__ import annotations
@@ -50,8 +51,9 @@ HALF_MAX = 65504.0
 MAX_HEADER_BYTES = 64 * 1024
 # More NaN/Inf pixels than this (a fraction of all pixels) is a broken file: refused.
 MAX_NONFINITE_FRACTION = 0.01
-# Bytes a pixel while decoding: the float32 RGB image (12) plus slack for the codec's rows.
-DECODE_BYTES_PER_PIXEL = 16
+# Bytes a pixel while decoding (measured, docs/limits.md): OpenCV decodes RGBE into its own
+# float32 image and copies it into the one it returns (2 × 12); OpenEXR half + float32 is 18.
+DECODE_BYTES_PER_PIXEL = 24
 # OpenCV's own decoder limits (imgcodecs, CV_IO_MAX_IMAGE_*; raisable by these variables).
 _CV_LIMITS = {
     "OPENCV_IO_MAX_IMAGE_WIDTH": 1 << 20,
