@@ -34,7 +34,14 @@ def _roundtrip(model, tmp_path):
         np.testing.assert_allclose(a.normals, b.normals, atol=1e-4)
         if ma.color_texture is not None:  # 8-bit sRGB quantisation only
             assert mb.color_texture.shape == ma.color_texture.shape
-            assert np.abs(mb.color_texture - ma.color_texture).max() < 0.02
+            # the visible texels (cut-out ones may clip in baseColor = ρ / (1 − t), unseen)
+            vis = (
+                ma.color_texture[..., 3] >= ma.alpha_cutoff
+                if ma.color_texture.shape[-1] == 4 and ma.alpha_mode == "MASK"
+                else np.ones(ma.color_texture.shape[:2], bool)
+            )
+            assert np.abs(mb.color_texture - ma.color_texture)[vis].max() < 0.02
+            np.testing.assert_allclose(mb.mean_albedo, ma.mean_albedo, rtol=0.01, atol=2e-3)
     # other tools: trimesh and pygltflib see the same file
     scene = trimesh.load(out, force="scene")
     assert sum(len(g.faces) for g in scene.geometry.values()) == model.n_triangles
@@ -48,6 +55,40 @@ def _roundtrip(model, tmp_path):
             assert gm.alphaCutoff == pytest.approx(p.material.alpha_cutoff)
         assert "KHR_materials_specular" in gm.extensions
     return out
+
+
+def test_export_is_spec_exact_for_other_viewers(tmp_path):
+    """KHR_materials_diffuse_transmission: a viewer shows (1 − t)·baseColor reflected and t·c
+    transmitted; those must be our reflectance and transmittance (energy as we have it)."""
+    from lumifolia.plants.gltf_data import read_container
+
+    m = build_species("grass", seed=1)
+    out = export_gltf(m, tmp_path / "g.glb")
+    mat = m.parts[0].material
+    doc = read_container(out).doc["materials"][0]
+    dt = doc["extensions"]["KHR_materials_diffuse_transmission"]
+    t, c = dt["diffuseTransmissionFactor"], np.array(dt["diffuseTransmissionColorFactor"])
+    np.testing.assert_allclose(t * c, mat.transmittance, rtol=1e-6)
+    assert c.max() == pytest.approx(1.0)
+    # the texture a viewer reads, × (1 − t), is our reflectance on the visible texels
+    g = pygltflib.GLTF2().load(str(out))
+    from lumifolia.plants.textures import decode_texture
+
+    img = g.images[0]
+    bv = g.bufferViews[img.bufferView]
+    png = g.binary_blob()[bv.byteOffset or 0 : (bv.byteOffset or 0) + bv.byteLength]
+    seen = decode_texture(png, "x", max_size=4096)
+    vis = mat.color_texture[..., 3] >= 0.5
+    np.testing.assert_allclose(
+        (1 - t) * seen[..., :3][vis], mat.color_texture[..., :3][vis], atol=0.01
+    )
+    # and our importer (without our extras) reads back the same reflectance and transmittance
+    g.materials[0].extras = {}
+    bare = tmp_path / "bare.glb"
+    g.save_binary(str(bare))
+    back = load_plant(bare, recenter=False).parts[0].material
+    np.testing.assert_allclose(back.mean_albedo, mat.mean_albedo, rtol=0.02, atol=2e-3)
+    np.testing.assert_allclose(back.transmittance, mat.transmittance, rtol=1e-5)
 
 
 def test_roundtrip_procedural(tmp_path):

@@ -3,7 +3,8 @@
 Geometry, normals, UVs and PBR materials are written by trimesh; pygltflib then
 sets what trimesh may not carry (alphaMode/alphaCutoff/doubleSided, checked
 again), adds KHR_materials_specular (f0 and specular colour) and
-KHR_materials_diffuse_transmission (leaf translucency), and stores the full
+KHR_materials_diffuse_transmission (leaf translucency, spec-exact: see
+:func:`transmission_split`), and stores the full
 lumifolia material in ``material.extras.lumifolia`` so that a re-import gives
 the same kinds and Schlick parameters. Colour textures are written as sRGB
 PNGs; normal maps with y flipped to glTF's convention (+y up the image).
@@ -37,21 +38,39 @@ def material_extras(m: Material) -> dict:
     }
 
 
+def transmission_split(m: Material) -> tuple[float, np.ndarray, float]:
+    """KHR_materials_diffuse_transmission factor t, colour c and the reflectance scale 1 − t
+    for our (reflectance ρ, transmittance T): the extension mixes the diffuse lobe as
+    (1 − t)·baseColor + t·c, so baseColor = ρ / (1 − t) and t·c = T; t = max(T) is the
+    smallest t with c ≤ 1, which keeps baseColor as low as it can be (≤ 1 while ρ + T ≤ 1;
+    brighter texels clip, in practice only the invisible cut-out ones)."""
+    T = np.clip(np.asarray(m.translucency_color, np.float64) * float(m.translucency), 0, 1)
+    t = float(min(T.max(), 0.999))
+    if t <= 0:
+        return 0.0, np.zeros(3), 1.0
+    return t, T / t, 1.0 - t
+
+
 def _pbr(m: Material):
     from PIL import Image
     from trimesh.visual.material import PBRMaterial
 
     kw = {}
+    _, _, keep = transmission_split(m)
+    bc = np.clip(np.asarray(m.base_color, np.float64), 0.0, None)
     if m.color_texture is not None:
-        tex = m.color_texture
+        tex = np.array(m.color_texture, np.float32)
+        tex[..., :3] /= keep  # baseColor = ρ / (1 − t): the spec's reflectance is ρ again
         kw["baseColorTexture"] = Image.fromarray(
             to_srgb8(tex), "RGBA" if tex.shape[-1] == 4 else "RGB"
         )
+    else:
+        bc = bc / keep
     if m.normal_texture is not None:
         n = np.array(m.normal_texture, np.float32)
         n[..., 1] *= -1.0
         kw["normalTexture"] = Image.fromarray(encode_normal_map(n), "RGB")
-    bc = np.clip(np.asarray(m.base_color, np.float64), 0.0, None)
+    bc = np.clip(bc, 0.0, 1.0)
     return PBRMaterial(
         name=m.name,
         baseColorFactor=[float(bc[0]), float(bc[1]), float(bc[2]), 1.0],
@@ -106,10 +125,11 @@ def export_gltf_bytes(model: PlantModel) -> bytes:
             "specularColorFactor": [float(c) * max(ratio, 1.0) for c in m.specular_color],
         }
         used.add("KHR_materials_specular")
-        if m.translucency > 0:
+        t, c, _ = transmission_split(m)
+        if t > 0:
             ext["KHR_materials_diffuse_transmission"] = {
-                "diffuseTransmissionFactor": float(m.translucency),
-                "diffuseTransmissionColorFactor": [float(c) for c in m.translucency_color],
+                "diffuseTransmissionFactor": t,
+                "diffuseTransmissionColorFactor": [float(x) for x in c],
             }
             used.add("KHR_materials_diffuse_transmission")
         gm.extensions = ext

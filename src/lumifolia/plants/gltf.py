@@ -294,7 +294,14 @@ def _lumifolia_extras(g: GltfFile, gm: dict, m: Material) -> None:
             m.base_color = (m.base_color * s).astype(np.float32)
             prov["base_color"] = f"file × (1 − transmission) = × {s:g}"
         return
-    prov.pop("reflect_scale", None)  # our own export: its base colour is the reflectance
+    # our own export: the spec's (1 − t) reflectance split is undone on the texture (or the
+    # factor) it was applied to, so a round trip gives back the same arrays
+    keep = prov.pop("reflect_scale", None)
+    if keep is not None and 0 < keep < 1:
+        if m.color_texture is not None:
+            m.color_texture[..., :3] *= keep
+        else:
+            m.base_color = (m.base_color * keep).astype(np.float32)
     try:
         if lf.get("kind") in ("bark", "leaf", "other"):
             m.kind = lf["kind"]
