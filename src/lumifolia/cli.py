@@ -190,27 +190,35 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _numba_cache_fallback() -> None:
-    """Point Numba's cache at a writable folder when its usual places are not writable.
+def _usable_dir(path: Path) -> bool:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    return path.is_dir() and os.access(path, os.W_OK)
 
-    The transfer kernels are compiled with ``cache=True``; Numba looks for a writable
-    ``__pycache__`` next to the source, then ``~/.cache``, and raises at *import* when
-    neither works (a read-only install with an unwritable HOME), which would break every
-    command, even ``plant list``. Numba reads NUMBA_CACHE_DIR when it is first imported.
+
+def _cache_fallbacks() -> None:
+    """Point library caches that live under HOME at a temporary folder when HOME is unusable.
+
+    Nothing the CLI imports may need to write under HOME (issue 16: an unwritable HOME broke
+    even ``plant list``). Two libraries do at import:
+    - Numba (the transfer kernels use ``cache=True``) looks for a writable ``__pycache__``
+      next to the source, then ``~/.cache``, and raises at import when neither works;
+    - Dr.Jit (imported with Mitsuba by the reference area) prints a line on stderr and
+      disables its kernel cache when ``~/.drjit`` is unusable.
+    Both read their variable (NUMBA_CACHE_DIR, DRJIT_CACHE_DIR) when first imported.
     """
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return
-    source = Path(__file__).resolve().parent / "transfer"
-    pycache = source / "__pycache__"
-    if os.access(pycache if pycache.exists() else source, os.W_OK):
-        return
-    user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    with contextlib.suppress(OSError):
-        user.mkdir(parents=True, exist_ok=True)
-        if os.access(user, os.W_OK):
-            return
-    fallback = Path(tempfile.gettempdir()) / f"lumifolia-numba-{os.getuid()}"
-    os.environ["NUMBA_CACHE_DIR"] = str(fallback)
+    fallback = Path(tempfile.gettempdir()) / f"lumifolia-{os.getuid()}"
+    if not os.environ.get("NUMBA_CACHE_DIR"):
+        source = Path(__file__).resolve().parent / "transfer"
+        pycache = source / "__pycache__"
+        in_tree = os.access(pycache if pycache.exists() else source, os.W_OK)
+        user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+        if not in_tree and not _usable_dir(user):
+            os.environ["NUMBA_CACHE_DIR"] = str(fallback / "numba")
+    if not os.environ.get("DRJIT_CACHE_DIR") and not _usable_dir(Path.home() / ".drjit"):
+        os.environ["DRJIT_CACHE_DIR"] = str(fallback / "drjit")
 
 
 def _flush_c_stdio() -> None:
@@ -313,7 +321,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    _numba_cache_fallback()
+    _cache_fallbacks()
     parser = build_parser()
     args = parser.parse_args(argv)
     handler = getattr(args, "_handler", None)

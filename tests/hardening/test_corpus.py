@@ -223,7 +223,19 @@ def test_unwritable_home_does_not_break_plant_list(corpus):
     assert r.returncode == 0, r.stderr
     names = {row["name"] for row in json.loads(r.stdout)}
     assert {"grass", "broadleaf"} <= names
-    assert "Traceback" not in r.stderr
+    assert "Traceback" not in r.stderr and r.stderr.strip() == "", r.stderr
+    # and an error under that HOME is still exactly one line (no library complaining first)
+    missing = corpus["root"] / "files" / "sky" / "nope.hdr"
+    r = subprocess.run(
+        [sys.executable, "-m", "lumifolia.cli", "sky", "info", str(missing)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
+    assert r.returncode == 2 and r.stderr.splitlines() == [
+        f"lumifolia: error: {missing}: file not found"
+    ], r.stderr
 
 
 def test_corpus_is_small_and_covers_every_loader(corpus):
