@@ -383,3 +383,18 @@ def test_decoding_peak_memory_per_pixel(tmp_path):
     assert load_per_px < 28, load_per_px
     # the whole load + sun search + SH projection (was ≈ 100 B/px)
     assert full_per_px < 50, full_per_px
+
+
+def test_decoding_is_refused_when_the_memory_estimate_does_not_fit(tmp_path, monkeypatch):
+    from lumifolia.limits import LimitError
+    from lumifolia.sky.hdr_io import DECODE_BYTES_PER_PIXEL
+
+    p = write_hdr(tmp_path / "a.hdr", _gradient(512, 1024))
+    monkeypatch.setenv("LUMIFOLIA_MAX_MEMORY_MB", "10")  # 512×1024×24 B = 12 MiB
+    with pytest.raises(LimitError) as e:
+        load_hdr(p)
+    need = 512 * 1024 * DECODE_BYTES_PER_PIXEL / 2**20
+    assert str(p) in str(e.value) and f"needs about {need:,.0f} MiB" in str(e.value)
+    assert "LUMIFOLIA_MAX_MEMORY_MB" in str(e.value)
+    monkeypatch.setenv("LUMIFOLIA_MAX_MEMORY_MB", "13")
+    assert load_hdr(p).shape == (512, 1024, 3)
