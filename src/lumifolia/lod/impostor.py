@@ -22,7 +22,7 @@ import numpy as np
 from lumifolia.cache import Hasher
 from lumifolia.plants.model import PlantModel
 
-BAKE_VERSION = 3
+BAKE_VERSION = 4
 IMPOSTOR_ALPHA_CUTOFF = 0.35  # the impostor shader's alpha test on the blended albedo alpha
 MIN_TILE_TEXELS = 8  # coarsest mip level: each view tile keeps at least this many texels
 TRANSFER_ORDER = 3  # SH order of the per-texel transfer (9 coefficients)

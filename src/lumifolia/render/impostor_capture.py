@@ -34,6 +34,7 @@ from lumifolia.lod.impostor import (
 from lumifolia.plants.model import PlantModel
 from lumifolia.render.camera import look_at, orthographic
 from lumifolia.render.context import park, shared_context
+from lumifolia.render.mipmaps import mipmapped_texture
 from lumifolia.render.shaderlib import build_program, set_uniform
 from lumifolia.transfer.types import Transfer
 
@@ -42,12 +43,12 @@ TRANSFER_DIVISOR = 4  # transfer texels per view = frame_px / 4
 TRANSFER_VEC4 = 10  # per vertex: 2 sides × (9 shadowed + 9 interreflected + pad + coverage)
 
 
-def _texture(ctx: moderngl.Context, img: np.ndarray) -> moderngl.Texture:
-    img = np.ascontiguousarray(img, np.float32)
-    comps = img.shape[2] if img.ndim == 3 else 1
-    tex = ctx.texture((img.shape[1], img.shape[0]), comps, img.tobytes(), dtype="f4")
-    tex.build_mipmaps()
-    tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+def _texture(ctx: moderngl.Context, img: np.ndarray, cutoff: float) -> moderngl.Texture:
+    """The material's colour texture with coverage-preserving alpha mips (as the forward
+    pass draws it): with plain box mips a crown's small cut-out leaves fall below the
+    cutoff at the capture's texel size and vanish (the broadleaf's atlas lost half its
+    leaves: impostor coverage 0.56 of level 0)."""
+    tex = mipmapped_texture(ctx, img, 4, cutoff if cutoff > 0 else None)
     tex.repeat_x = tex.repeat_y = True
     return tex
 
@@ -119,7 +120,11 @@ class _Capture:
                     content.append((tbo, " ".join(["4f"] * TRANSFER_VEC4), *names))
                 vaos[variant] = ctx.vertex_array(prog, content, ibo)
             m = p.material
-            tex = _texture(ctx, m.color_texture) if m.color_texture is not None else None
+            tex = (
+                _texture(ctx, m.color_texture, material_cutoff(m))
+                if m.color_texture is not None
+                else None
+            )
             self.parts.append((vaos, m, tex, (vbo, tbo, ibo)))
 
     def draw_views(

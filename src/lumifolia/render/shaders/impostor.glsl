@@ -79,6 +79,7 @@ bool impostor_hit(vec3 eye, out ImpostorHit hit) {
     vec4 alb = vec4(0.0), tr = vec4(0.0);
     vec3 nrm = vec3(0.0);
     float best_w = -1.0, best_depth = 0.0;
+    float near_w = -1.0, near_a = 0.0;  // the view nearest the ray and its coverage
     vec3 best_q = q, best_f = vec3(0.0, 1.0, 0.0);
     for (int k = 0; k < 4; ++k) {
         hit.uv[k] = vec2(0.0);
@@ -102,6 +103,7 @@ bool impostor_hit(vec3 eye, out ImpostorHit hit) {
         tr += w * texture(u_imp_transmit, uv);
         hit.uv[k] = uv;
         hit.w[k] = w * a.a;
+        if (w > near_w) { near_w = w; near_a = a.a; }
         if (w * a.a > best_w) {
             best_w = w * a.a;
             best_depth = n.a / max(a.a, 1e-3) * 2.0 - 1.0;
@@ -109,7 +111,11 @@ bool impostor_hit(vec3 eye, out ImpostorHit hit) {
             best_f = f;
         }
     }
-    if (alb.a < u_imp_cutoff) return false;
+    // The alpha test reads the view nearest the ray alone: the 4 views' leaves do not line
+    // up (each view projects its own depth), so a blended alpha thins a crown out (stand-in
+    // tree, 16 views: impostor/level-0 pixels 0.83 blended, 0.88 nearest view); colour,
+    // normal and transfer still blend.
+    if (near_a < u_imp_cutoff || alb.a <= 0.0) return false;
     float sw = hit.w[0] + hit.w[1] + hit.w[2] + hit.w[3];
     for (int k = 0; k < 4; ++k) hit.w[k] /= max(sw, 1e-6);
     vec3 obj = best_q + best_f * best_depth * u_imp_radius;

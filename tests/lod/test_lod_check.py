@@ -1,0 +1,46 @@
+"""``lumifolia lod check``: every level against level 0 at the same cameras and pixel size."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from lumifolia.lod.check import cameras, measure_levels
+from lumifolia.render.frame import FrameRenderer
+
+from .harness import Harness
+from .standins import scene_with
+
+
+def test_cameras_frame_the_bounding_sphere():
+    cams = cameras(np.array([0.0, 3.0, 0.0]), 2.0)
+    assert len(cams) == 16
+    d = np.array([np.linalg.norm(c.eye - c.target) for c in cams])
+    # the sphere's angular radius is 90 % of the half field of view
+    np.testing.assert_allclose(2.0 / d, 0.9 * np.sin(np.radians(15.0)), rtol=1e-9)
+    elev = np.degrees(
+        np.arcsin([(c.eye - c.target)[1] / np.linalg.norm(c.eye - c.target) for c in cams])
+    )
+    assert sorted(set(np.round(elev, 6))) == [10.0, 40.0]
+
+
+def test_levels_of_the_standin_tree_against_level0(gl_ctx):
+    # The stand-in tree (cut-out leaves, draft PRT), 16 views at 96², every level.
+    # Measured (llvmpipe): level 1 luminance 1.02 / coverage 0.93, impostor 1.02 / 0.88.
+    # The goal is 3 % (issue 12); these bounds hold what is reached today.
+    h = Harness(gl_ctx, scene_with(np.zeros((1, 3)), terrain=False), prt=True, impostor_px=64)
+    r = FrameRenderer(gl_ctx)
+    try:
+        levels = measure_levels(r, h.baked, 96)
+    finally:
+        r.release()
+        h.release()
+    print(json.dumps(levels, indent=1))
+    assert [lv["level"] for lv in levels] == [0, 1, 2]
+    assert levels[0]["luminance_ratio"] == 1.0 and levels[0]["flip"] == 0.0
+    assert levels[2]["triangles"] == 2 and levels[1]["triangles"] < levels[0]["triangles"]
+    for lv in levels[1:]:
+        assert abs(lv["luminance_ratio"] - 1) < 0.05, lv
+        assert abs(lv["coverage_ratio"] - 1) < 0.15, lv
+        assert 0.0 < lv["flip"] < 0.5
