@@ -54,11 +54,6 @@ with tempfile.TemporaryDirectory() as _d:
 
 # case → "<area>: <what is still wrong>" (re-checked near the deadline; strict xfail)
 KNOWN: dict[str, str] = {
-    "obj/wrong type": "plants: a binary .obj gives a warning line before the error (two lines)",
-    "obj/all faces degenerate": "plants: an OBJ whose faces are all degenerate loads (exit 0)",
-    "species/NaN scale": "plants: 'scale must be a positive number' does not name the species file",
-    "species/Inf scale": "plants: 'scale must be a positive number' does not name the species file",
-    "species/huge blade count": "plants: the blades limit error does not name the species file",
     "option/render --ev nan": "render: --ev nan is not refused (renders on)",
     "option/render --ev inf": "render: --ev inf is not refused (renders on)",
     "option/render --msaa 0": "render: the msaa error does not name --msaa",
