@@ -83,19 +83,20 @@ def test_library_refuses_the_same_settings():
 
 
 def test_memory_estimate_refuses_before_allocating(tmp_path, monkeypatch, capsys):
-    """The grass's run needs a few MB; with a 1 MB allowance it is refused up front, naming the
+    """The grass's run needs a few MiB; with a 1 MiB allowance it is refused up front, naming the
     limit, and nothing is traced (no chunk) or written."""
     calls = []
     monkeypatch.setattr(compute, "_trace_chunk", lambda *a, **k: calls.append(a))
-    monkeypatch.setenv("LUMIFOLIA_MAX_PRT_MEMORY_MB", "1")
+    monkeypatch.setenv("LUMIFOLIA_MAX_MEMORY_MB", "1")
     code = _cli(["prt", "grass", "--samples", "64", "--cache-dir", str(tmp_path), "--json"])
     assert code == 2
-    line = _one_line_error(capsys, "LUMIFOLIA_MAX_PRT_MEMORY_MB", "MB of PRT memory")
-    assert "over the limit of 1" in line
+    line = _one_line_error(capsys, "LUMIFOLIA_MAX_MEMORY_MB", "MiB of memory", "PRT of")
+    assert "over the limit of 1 MiB" in line
     assert calls == [] and list(tmp_path.iterdir()) == []
-    # The default allowance is 80 % of this machine's memory; the estimate grows with the run.
-    phys = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    assert guard.limits.limits()["prt_memory_mb"].default == max(256, int(0.8 * phys / 2**20))
+    # More than this machine has available is refused too (a huge model, made up by its sizes).
+    with pytest.raises(LimitError, match="available|limit"):
+        guard.check_resources(guard.estimate(10**8, 10**8, 16384, 8, 2, 3, 1 << 21, 2), "PRT")
+    # The estimate grows with the directions: the operator (one entry a hit) dominates.
     small = guard.estimate(1000, 500, 256, 4, 2, 1, 1 << 21, 2)["bytes"]
     big = guard.estimate(1000, 500, 1024, 4, 2, 1, 1 << 21, 2)["bytes"]
     assert 3.5 < big / small < 4.1
@@ -114,21 +115,27 @@ def test_cache_path_that_is_a_file(tmp_path, capsys):
     assert _cli(["prt", "grass", "--samples", "32", "--cache-dir", str(f), "--json"]) == 2
     _one_line_error(capsys, str(f), "is a file")
     assert f.read_text() == "not a folder"
-    under = f / "sub"  # a folder below a file cannot be made (ENOTDIR, even for root)
+    under = f / "sub"  # a folder below a file cannot be made (even for root)
     assert _cli(["prt", "grass", "--samples", "32", "--cache-dir", str(under), "--json"]) == 2
-    _one_line_error(capsys, str(under), "cannot be written")
+    _one_line_error(capsys, str(under), "is a file, not a folder")
+    # The library says the same without the CLI.
+    m = model([quad((0, 0, 0), 1.0, "+y", leaf())])
+    with pytest.raises(LumifoliaError, match="is a file"):
+        run_transfer(m, samples=32, cache_dir=under, progress=False)
 
 
 def test_read_only_or_full_cache_fails_before_tracing(tmp_path, monkeypatch, capsys):
+    import lumifolia.cache as cache_mod
+
     calls = []
     monkeypatch.setattr(compute, "_trace_chunk", lambda *a, **k: calls.append(a))
     cache = tmp_path / "cache"
     cache.mkdir()
 
-    def read_only(folder):
-        raise OSError(errno.EROFS, "Read-only file system", str(folder))
+    def read_only(*a, **k):
+        raise OSError(errno.EROFS, "Read-only file system", str(cache))
 
-    monkeypatch.setattr(guard, "_probe", read_only)
+    monkeypatch.setattr(cache_mod.tempfile, "mkstemp", read_only)
     assert _cli(["prt", "grass", "--samples", "32", "--cache-dir", str(cache), "--json"]) == 2
     _one_line_error(capsys, str(cache), "read-only")
     monkeypatch.undo()
@@ -137,9 +144,10 @@ def test_read_only_or_full_cache_fails_before_tracing(tmp_path, monkeypatch, cap
     class Usage:
         free = 1000
 
-    monkeypatch.setattr(guard.shutil, "disk_usage", lambda p: Usage)
-    assert _cli(["prt", "grass", "--samples", "32", "--cache-dir", str(cache), "--json"]) == 2
-    _one_line_error(capsys, str(cache), "MB free")
+    monkeypatch.setattr(cache_mod.shutil, "disk_usage", lambda p: Usage)
+    m = model([quad((0, 0, 0), 1.0, "+y", leaf(), grid=8)])
+    with pytest.raises(LumifoliaError, match="MiB free"):  # the library's own check, by size
+        run_transfer(m, samples=64, cache_dir=cache, progress=False)
     assert calls == [] and list(cache.iterdir()) == []
 
 

@@ -8,32 +8,18 @@ leaves nothing behind.
 from __future__ import annotations
 
 import math
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from lumifolia import limits
-from lumifolia.errors import InputFileError, LumifoliaError, describe_os_error
+from lumifolia.cache import ensure_writable_dir
+from lumifolia.errors import LumifoliaError
 
 MAX_ORDER = 8
 MAX_BOUNCES = 16
 MIN_SAMPLES = 16
 MAX_SEED = 2**63 - 1
-
-
-def _physical_mb() -> int:
-    try:
-        return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") // 2**20)
-    except (ValueError, OSError, AttributeError):  # not on this platform: no physical cap
-        return 1 << 30
-
-
-# The estimate of one run's peak memory may use at most this (default: 80 % of this machine's
-# physical memory; raise with LUMIFOLIA_MAX_PRT_MEMORY_MB).
-limits.define("prt_memory_mb", max(256, int(0.8 * _physical_mb())), "MB of PRT memory (estimate)")
 
 
 def whole_number(name: str, value, lo: int, hi: int) -> int:
@@ -92,37 +78,16 @@ def estimate(
 
 
 def check_resources(est: dict, context: str) -> None:
+    """Rays against ``prt_rays``; the memory estimate against the shared ``memory_mb`` limit
+    and the memory available now (lumifolia.limits.check_memory)."""
     limits.check_limit("prt_rays", est["rays"], context)
-    limits.check_limit("prt_memory_mb", math.ceil(est["bytes"] / 2**20), context)
-
-
-def _probe(folder: Path) -> None:
-    """Create and remove a small file in folder (raises OSError when it cannot be written)."""
-    with tempfile.TemporaryFile(dir=folder, prefix=".lumifolia-probe-") as f:
-        f.write(b"\0" * 4096)
-        f.flush()
-        os.fsync(f.fileno())
+    limits.check_memory(est["bytes"], context)
 
 
 def check_cache_dir(folder: Path, need_bytes: int) -> None:
-    """The cache folder exists (or can be made), is a folder, takes a file and has room."""
-    folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise InputFileError(folder, "the transfer cache path is a file, not a folder")
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        _probe(folder)
-    except OSError as exc:
-        raise InputFileError(
-            folder, f"the transfer cache folder cannot be written ({describe_os_error(exc)})"
-        ) from None
-    free = shutil.disk_usage(folder).free
-    if free < need_bytes:
-        raise InputFileError(
-            folder,
-            f"the transfer cache folder has {free / 2**20:,.0f} MB free; this run writes about "
-            f"{need_bytes / 2**20:,.0f} MB (free some space or pass another --cache-dir)",
-        )
+    """The cache folder exists (or can be made), is a folder, takes a file and has room for
+    about ``need_bytes`` (lumifolia.cache.ensure_writable_dir: one line, the path, the cause)."""
+    ensure_writable_dir(folder, "transfer cache folder", need_bytes)
 
 
 def two_sided_count(mesh) -> int:
