@@ -15,7 +15,7 @@ from lumifolia import equirect as mapping
 LUMINANCE_REC709 = np.array([0.2126, 0.7152, 0.0722])
 
 
-@lru_cache(maxsize=8)
+@lru_cache(maxsize=2)  # a grid is 24 B a pixel: keep few (an 8k sky: 0.8 GB each)
 def _geometry(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
     dirs = mapping.pixel_directions(width, height)
     omega = mapping.pixel_solid_angles(width, height)
