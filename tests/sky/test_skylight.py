@@ -82,3 +82,19 @@ def test_bad_inputs(tmp_path):
         skylight_from_image(np.ones((8, 8, 3), np.float32), source="square")
     with pytest.raises(ValueError, match="sh_order"):
         skylight_from_image(np.ones((8, 16, 3), np.float32), sh_order=0)
+
+
+def test_skylight_refuses_a_sky_whose_memory_estimate_does_not_fit(monkeypatch):
+    from lumifolia.limits import LimitError
+    from lumifolia.sky import SKYLIGHT_BYTES_PER_PIXEL, skylight_from_image
+
+    img = np.full((512, 1024, 3), 0.5, np.float32)
+    need = 512 * 1024 * SKYLIGHT_BYTES_PER_PIXEL / 2**20  # 16 MiB
+    monkeypatch.setenv("LUMIFOLIA_MAX_MEMORY_MB", "12")
+    with pytest.raises(
+        LimitError, match=rf"mem.hdr: sun and SH of a 1024×512 sky: needs about {need:,.0f} MiB"
+    ):
+        skylight_from_image(img, source="mem.hdr")
+    monkeypatch.setenv("LUMIFOLIA_MAX_MEMORY_MB", "20")
+    sky = skylight_from_image(img, source="mem.hdr")
+    assert sky.sun is None and sky.sh[0] == pytest.approx(0.5 * np.sqrt(4 * np.pi), rel=1e-6)

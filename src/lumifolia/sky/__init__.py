@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lumifolia.limits import check_memory
 from lumifolia.sky.hdr_io import SkyDataWarning, load_hdr, validate_sky, write_hdr
 from lumifolia.sky.measure import irradiance_on_planes
 from lumifolia.sky.physical import physical_sky, physical_skylight, solar_position
@@ -23,6 +24,7 @@ from lumifolia.sky.sun import extract_sun
 from lumifolia.sky.types import SkyLight, Sun
 
 DEFAULT_SKY = "kloofendal_48d_partly_cloudy_puresky_1k.hdr"
+SKYLIGHT_BYTES_PER_PIXEL = 32
 
 __all__ = [
     "SkyDataWarning",
@@ -59,6 +61,12 @@ def skylight_from_image(
     if int(sh_order) < 1:
         raise ValueError(f"sh_order must be ≥ 1, got {sh_order}")
     img = validate_sky(img, source if source is not None else "<image>")
+    h, w = img.shape[:2]
+    # measured (docs/limits.md): the sun search holds luminance, labels and the residual,
+    # ≈ 32 bytes a pixel on top of the image
+    check_memory(
+        h * w * SKYLIGHT_BYTES_PER_PIXEL, f"{source or '<image>'}: sun and SH of a {w}×{h} sky"
+    )
     details: dict = {}
     sun, residual = extract_sun(img, details=details, **extract_options)
     coeffs = sh.project_equirect(residual, int(sh_order))
