@@ -78,3 +78,31 @@ def test_compare_refuses_bad_numbers(tmp_path, capsys):
 def test_compare_refuses_unknown_render_settings(tmp_path, capsys):
     assert main(["compare", "tiny", "--set", "bogus=1", "--out-dir", str(tmp_path)]) == 2
     assert "bogus" in capsys.readouterr().err
+
+
+def test_compare_without_a_level_buffer_splits_by_the_lod_policy(tmp_path):
+    """A renderer that returns only an image: the levels come from the LOD policy on the
+    reference's first hits, and a uniformly scaled image shows the scale on every level."""
+    import numpy as np
+
+    from lumifolia.reference import scenes
+    from lumifolia.reference.compare import compare
+    from lumifolia.reference.pathtrace import render_reference
+
+    scene = scenes.build("tiny")
+    kw = dict(spp_per_pass=8, progress=False)
+    ref = render_reference(scene, None, 64, 48, 8, **kw).image
+
+    def half(baked, cam, w, h, mode):  # our "renderer": the reference at half brightness
+        assert baked.scene is scene
+        return 0.5 * ref
+
+    r = compare(scene, None, 64, 48, 8, tmp_path / "o", renderer=half, **kw)
+    assert r["level_source"] == "lod-policy"
+    assert {row["level"] for row in r["levels"]} >= {"terrain"}
+    for row in r["levels"]:
+        assert row["pixels_dropped"] == 0  # the split comes from the reference's own hits
+        for k, v in row.items():
+            if "luminance_ratio" in k:
+                assert v == pytest.approx(0.5, rel=1e-6), (row["level"], k)
+    assert np.isclose(r["leaf_luminance_ratio_full"], 0.5)
