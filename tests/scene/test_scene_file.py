@@ -192,3 +192,26 @@ def test_shipped_scenes_validate(name, expected):
         assert 80 <= near <= 130
     else:
         assert s.terrain.spacing == 25.0 and s.terrain.heights.shape == (25, 25)
+
+
+PHYSICAL = 'physical = { latitude = 52.4, longitude = 13.0, time = "2026-06-21T12:00:00+02:00"'
+
+
+def test_physical_sky_model_key(tmp_path):
+    """[sky] physical.model picks the sky model; Preetham and Hosek–Wilkie differ, both load."""
+    sh0 = {}
+    for model in ("preetham", "hosek"):
+        text = GOOD.replace("uniform = [1.0, 0.9, 0.8]", PHYSICAL + f', model = "{model}" }}')
+        s = load_scene(write(tmp_path, text), model_loader=model_loader)
+        assert s.sky.sun is not None and s.sky.sun.direction[1] > 0.8  # noon in June, Berlin
+        sh0[model] = np.asarray(s.sky.sh)[0]
+    assert not np.allclose(sh0["preetham"], sh0["hosek"], rtol=0.02)
+
+
+def test_physical_sky_unknown_model_names_field(tmp_path):
+    text = GOOD.replace("uniform = [1.0, 0.9, 0.8]", PHYSICAL + ', model = "cie" }')
+    f = write(tmp_path, text)
+    with pytest.raises(InputFileError) as err:
+        load_scene(f, model_loader=model_loader)
+    assert "sky.physical.model" in str(err.value) and "hosek" in str(err.value)
+    assert str(f) in str(err.value)

@@ -39,13 +39,15 @@ def reference_exposure(ref: np.ndarray, key: float = 0.18) -> float:
     return key / max(log_avg, 1e-8)
 
 
-def tonemap_ldr(img: np.ndarray, exposure: float) -> np.ndarray:
-    """Exposure, ACES-fitted curve (Narkowicz) and sRGB encoding → [0, 1] float32."""
-    x = np.asarray(img, np.float64)[..., :3] * exposure
-    a, b, c, d, e = 2.51, 0.03, 2.43, 0.59, 0.14
-    y = np.clip((x * (a * x + b)) / (x * (c * x + d) + e), 0.0, 1.0)
-    srgb = np.where(y <= 0.0031308, 12.92 * y, 1.055 * np.power(y, 1 / 2.4) - 0.055)
-    return srgb.astype(np.float32)
+def tonemap_ldr(img: np.ndarray, exposure: float, display: str | None = None) -> np.ndarray:
+    """Exposure and the renderer's display transform (the one tone-mapping path) → [0, 1].
+
+    Both images of a comparison go through this with the same exposure, so the metrics stay
+    comparable whichever transform is the default (lumifolia.render.tonemap.DEFAULT_DISPLAY).
+    """
+    from lumifolia.render.tonemap import tonemap
+
+    return tonemap(np.asarray(img)[..., :3], exposure=exposure, display=display)
 
 
 def flip_hdr(test: np.ndarray, ref: np.ndarray) -> tuple[float, np.ndarray]:

@@ -18,6 +18,7 @@ from lumifolia.plants.model import PlantModel
 from lumifolia.scene.placement import instance_transforms, poisson_disk
 from lumifolia.scene.schema import Validator, fmt_path
 from lumifolia.scene.types import Camera, PlacedSpecies, Scene, Terrain
+from lumifolia.sky.physical import MODELS as SKY_MODELS
 from lumifolia.sky.types import SkyLight, Sun
 
 TOP_KEYS = {"scene", "sky", "terrain", "species", "instances", "cameras"}
@@ -67,7 +68,7 @@ def _sky(
         v.check_keys(
             ph,
             pp,
-            {"latitude", "longitude", "time", "turbidity", "altitude", "ground_albedo"},
+            {"latitude", "longitude", "time", "turbidity", "altitude", "ground_albedo", "model"},
             {"time"},
         )
         # latitude/longitude (and altitude) default to a georeferenced terrain's centre
@@ -91,6 +92,11 @@ def _sky(
         for k in ("turbidity", "altitude", "ground_albedo"):
             if k in ph:
                 spec["physical"][k] = v.get(ph, pp, k, float)
+        if "model" in ph:
+            model = str(v.get(ph, pp, "model", str))
+            if model not in SKY_MODELS:
+                raise v.error(pp + ("model",), f"must be one of {', '.join(SKY_MODELS)}")
+            spec["physical"]["model"] = model
     elif "uniform" in t:
         spec["radiance"] = v.get(t, p, "uniform", "vec", length=3)
         if "sun" in t:
