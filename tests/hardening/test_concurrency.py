@@ -96,7 +96,11 @@ def test_two_bakes_of_one_scene_at_once_share_one_cache(tmp_path):
         out, err = p.communicate(timeout=300)
         assert p.returncode == 0, err
         results.append(json.loads(out))
-    assert results[0]["parts"] == results[1]["parts"]
+    # ("parts" says what each found cached: it differs when one reuses the other's entries)
+    assert (
+        results[0]["scene"] == results[1]["scene"]
+        and results[0]["parts"].keys() == results[1]["parts"].keys()
+    )
     again = subprocess.run(cmd, capture_output=True, text=True, env=_env(tmp_path), timeout=300)
     assert again.returncode == 0, again.stderr
     hits = json.loads(again.stdout)["cache_hits"]
