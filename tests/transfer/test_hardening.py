@@ -226,3 +226,25 @@ def test_kernels_compile_without_a_writable_numba_cache(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.split() == ["1", "[True,", "False]"]  # texel 0 of an all-clear mask
     assert "cannot cache" in r.stderr  # said once per kernel, as a warning
+
+
+def test_partial_folder_removed_by_another_run_does_not_fail(tmp_path, monkeypatch):
+    """Two runs on one cache: the first to finish removes the partial folder while the other
+    still saves chunks into it (ENOENT). The chunk save retries, then goes on without the file."""
+    m = model([quad((0, 0, 0), 1.0, "+y", leaf(), grid=6)])
+    kw = dict(order=2, samples=64, bounces=1, progress=False, chunk_vertices=10)
+    want = run_transfer(m, use_cache=False, **kw)
+    real = compute.atomic_save_npz
+    seen = []
+
+    def vanishing(path, **arrays):
+        seen.append(path)
+        if len(seen) % 2 == 1 or len(seen) > 4:  # the first try of each save fails; later all
+            raise FileNotFoundError(2, "No such file or directory", str(path))
+        return real(path, **arrays)
+
+    monkeypatch.setattr(compute, "atomic_save_npz", vanishing)
+    got = run_transfer(m, cache_dir=tmp_path, threads=1, **kw)
+    np.testing.assert_array_equal(got.transfer.shadowed, want.transfer.shadowed)
+    np.testing.assert_array_equal(got.transfer.interreflected, want.transfer.interreflected)
+    assert len(seen) > 4 and got.cache_path.is_file()

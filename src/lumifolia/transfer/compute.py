@@ -217,6 +217,19 @@ def _operator_from_chunks(parts: list[dict], n_vertices: int):
     )
 
 
+def _save_chunk(path: Path, res: dict) -> None:
+    """Save a finished chunk for resuming. Another run on the same cache removes the partial
+    folder when it finishes (its result is the same file): the save then meets a vanished
+    folder (ENOENT) and is made again into a fresh one; should that vanish too, the run goes on
+    without the file — the chunk is in memory, only a resume would have read it."""
+    for _ in range(2):
+        try:
+            atomic_save_npz(path, **res)
+            return
+        except FileNotFoundError:
+            continue
+
+
 def _chunks(
     mesh: FlatMesh, samples: int, threads: int, chunk_vertices: int | None = None
 ) -> list[tuple[int, int]]:
@@ -367,7 +380,7 @@ def run_transfer(
         if timed:
             results_raw[i] = (int(res["rays"]), timed)
         if pdir is not None:
-            atomic_save_npz(pdir / f"chunk_{i:05d}_{a}_{b}.npz", **res)
+            _save_chunk(pdir / f"chunk_{i:05d}_{a}_{b}.npz", res)
         return res
 
     from tqdm import tqdm
