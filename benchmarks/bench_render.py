@@ -1,115 +1,142 @@
-"""Renderer benchmark: ms per frame at 1280×976, one tree and 100 trees, full/baseline/depth.
+"""One renderer vs the old LOD renderer, side by side in one run (measured, never asserted).
 
-    python benchmarks/bench_render.py [--frames 5] [--width 1280 --height 976] [--species broadleaf]
+    python benchmarks/bench_render.py --old-src /tmp/lumifolia_old/src \
+        [--scenes meadow,meadow_100k] [--width 640 --height 488] [--frames 4]
 
-Frames are timed with ctx.finish() (GPU work done), median of --frames after one warm-up
-frame; scene upload and PRT (draft settings, cached) are excluded. Prints a Markdown table.
+For each scene: the new FrameRenderer (mode full and mode baseline) and the LodRenderer of
+the code before the merge (``git worktree add /tmp/lumifolia_old 8d2e761``), each in its own
+subprocess (the old code on PYTHONPATH). Every worker loads the scene, prepares it (new:
+bake without local environments and terrain transfer (same shader cost), cached; old:
+LodRenderer build without PRT, its default), renders one warm-up frame then ``--frames``
+frames along a slow turn from the scene's main camera, each timed to ctx.finish().
+Median ms; ratios new/old and full/baseline.
+MSAA off (the old renderer has none). Prints one JSON object.
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
+import json
+import os
+import subprocess
+import sys
 import time
 
 import numpy as np
 
-from lumifolia.plants import build_species
-from lumifolia.render import RenderSettings, auto_camera, default_stage
-from lumifolia.render.frame import FrameRenderer
-from lumifolia.render.transfers import transfers_for
-from lumifolia.scene.types import PlacedSpecies
+
+def _cameras(cam0, frames: int):
+    from lumifolia.scene.types import Camera
+
+    eye = np.asarray(cam0.eye, np.float64)
+    fwd = np.asarray(cam0.target, np.float64) - eye
+    out = []
+    for k in range(frames + 1):
+        a = np.radians(2.0 * k)  # 2° a frame: nothing is trivially reused
+        c, s = np.cos(a), np.sin(a)
+        f = np.array([c * fwd[0] + s * fwd[2], fwd[1], -s * fwd[0] + c * fwd[2]])
+        out.append(Camera("bench", eye=eye, target=eye + f, fov_y_deg=cam0.fov_y_deg))
+    return out
 
 
-def forest(stage, model, n: int, spacing: float, seed: int = 0):
-    """n instances on a jittered grid with random y rotation and scale 0.8–1.2."""
-    rng = np.random.default_rng(seed)
-    side = int(np.ceil(np.sqrt(n)))
-    mats = []
-    for i in range(n):
-        r, c = divmod(i, side)
-        x = (c - (side - 1) / 2) * spacing + rng.uniform(-0.3, 0.3) * spacing
-        z = (r - (side - 1) / 2) * spacing + rng.uniform(-0.3, 0.3) * spacing
-        a, s = rng.uniform(0, 2 * np.pi), rng.uniform(0.8, 1.2)
-        m = np.eye(4)
-        m[:3, :3] = s * np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
-        m[:3, 3] = (x, 0, z)
-        mats.append(m)
-    stage.species = [
-        PlacedSpecies(name=model.name, model=model, world_from_object=np.array(mats, np.float32))
-    ]
-    stage.cameras = {"auto": auto_camera(stage, elevation_deg=25.0, margin=0.9)}
-    return stage
-
-
-def time_frames(renderer, scene, camera, w, h, settings, transfers, frames):
-    renderer.draw(scene, camera, w, h, settings, transfers)
-    renderer.ctx.finish()
-    ts = []
-    for _ in range(frames):
+def _time(draw, ctx, cams) -> list[float]:
+    draw(cams[0])
+    ctx.finish()
+    ms = []
+    for cam in cams[1:]:
         t = time.perf_counter()
-        renderer.draw(scene, camera, w, h, settings, transfers)
-        renderer.ctx.finish()
-        ts.append(1000.0 * (time.perf_counter() - t))
-    return statistics.median(ts)
+        draw(cam)
+        ctx.finish()
+        ms.append((time.perf_counter() - t) * 1000.0)
+    return ms
+
+
+def worker(kind: str, scene_name: str, width: int, height: int, frames: int, mode: str) -> dict:
+    from lumifolia.viewer.scenes import load_view_scene
+
+    t = time.perf_counter()
+    if kind == "old":
+        from lumifolia.lod.renderer import LodRenderer
+
+        from lumifolia.render import create_context
+
+        scene = load_view_scene(scene_name, envlight=False)
+        ctx = create_context()
+        lr = LodRenderer(ctx, scene, prt=False)
+        prep = time.perf_counter() - t
+        cam0 = next(iter(scene.cameras.values()))
+        stats = []
+        ms = _time(lambda c: stats.append(lr.render(c, width, height)), ctx, _cameras(cam0, frames))
+        levels = stats[-1].per_level
+    else:
+        from lumifolia.bake import bake
+        from lumifolia.baked import BakeSettings
+        from lumifolia.render import FrameRenderer, RenderSettings, create_context
+
+        scene = load_view_scene(scene_name)
+        ctx = create_context()
+        baked = bake(scene, BakeSettings(local_env=False, terrain_prt=False), ctx=ctx)
+        fr = FrameRenderer(ctx)
+        # 2 × 1024² cascade atlas: the old LodRenderer's one 2048² map has as many texels
+        settings = RenderSettings(mode=mode, msaa=1, shadow_map_size=1024)
+        fr.prepare(baked)
+        prep = time.perf_counter() - t
+        cam0 = next(iter(scene.cameras.values()))
+        ms = _time(
+            lambda c: fr.draw(baked, c, width, height, settings), ctx, _cameras(cam0, frames)
+        )
+        levels = fr.stats.per_level
+    return {
+        "median_ms": float(np.median(ms)),
+        "frames_ms": ms,
+        "prepare_s": prep,
+        "per_level": levels,
+    }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--frames", type=int, default=5)
-    ap.add_argument("--width", type=int, default=1280)
-    ap.add_argument("--height", type=int, default=976)
-    ap.add_argument("--species", default="broadleaf")
-    ap.add_argument("--trees", type=int, default=100)
-    ap.add_argument("--frames-many", type=int, default=2, help="timed frames, many trees")
-    args = ap.parse_args()
-
-    model = build_species(args.species)
-    renderer = FrameRenderer()
-    info = renderer.ctx.info
-    print(
-        f"GL: {info['GL_RENDERER']} / {info['GL_VERSION']}; "
-        f"{args.species}: {model.n_triangles} triangles, "
-        f"{model.n_vertices} vertices"
-    )
-    draft = RenderSettings.draft()
-    one = default_stage(plant=model)
-    t0 = time.perf_counter()
-    transfers = transfers_for(one, RenderSettings.draft())
-    print(
-        f"PRT (draft: {draft.prt_samples} samples, {draft.prt_bounces} bounce): "
-        f"{time.perf_counter() - t0:.1f} s"
-    )
-    b = model.bounds
-    many = forest(
-        default_stage(plant=model), model, args.trees, spacing=1.1 * float(np.max(b[1] - b[0]))
-    )
-    rows = []
-    for label, scene in (("1 tree", one), (f"{args.trees} trees", many)):
-        cam = scene.cameras["auto"]
-        res = {}
-        for mode in ("full", "baseline", "depth"):
-            s = RenderSettings(mode=mode, msaa=4)
-            res[mode] = time_frames(
-                renderer, scene, cam, args.width, args.height, s, transfers, args.frames
+    ap.add_argument("--old-src", default="/tmp/lumifolia_old/src")
+    ap.add_argument("--scenes", default="meadow,meadow_100k")
+    ap.add_argument("--width", type=int, default=640)
+    ap.add_argument("--height", type=int, default=488)
+    ap.add_argument("--frames", type=int, default=4)
+    ap.add_argument("--worker", help=argparse.SUPPRESS)
+    ap.add_argument("--scene", help=argparse.SUPPRESS)
+    ap.add_argument("--mode", default="full", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.worker:
+        print(json.dumps(worker(a.worker, a.scene, a.width, a.height, a.frames, a.mode)))
+        return
+    result: dict = {"width": a.width, "height": a.height, "frames": a.frames, "scenes": {}}
+    result["loadavg_start"] = open("/proc/loadavg").read().split()[:3]
+    for scene in a.scenes.split(","):
+        row = {}
+        for label, kind, mode in (
+            ("new_full", "new", "full"),
+            ("new_baseline", "new", "baseline"),
+            ("old_lod", "old", "full"),
+        ):
+            env = dict(os.environ)
+            if kind == "old":
+                env["PYTHONPATH"] = a.old_src
+            cmd = [sys.executable, __file__, "--worker", kind, "--scene", scene, "--mode", mode]
+            cmd += ["--width", str(a.width), "--height", str(a.height), "--frames", str(a.frames)]
+            print(f"bench_render: {scene} {label}", file=sys.stderr)
+            p = subprocess.run(cmd, env=env, capture_output=True, text=True)
+            if p.returncode != 0:
+                row[label] = {"error": p.stderr[-800:]}
+                continue
+            row[label] = json.loads(p.stdout.strip().splitlines()[-1])
+        ok = all("median_ms" in row.get(k, {}) for k in ("new_full", "new_baseline", "old_lod"))
+        if ok:
+            row["new_over_old"] = row["new_full"]["median_ms"] / row["old_lod"]["median_ms"]
+            row["full_over_baseline"] = (
+                row["new_full"]["median_ms"] / row["new_baseline"]["median_ms"]
             )
-        tris = renderer.stats.triangles
-        rows.append((label, tris, res))
-        print(
-            f"{label}: {tris} triangles: " + ", ".join(f"{k} {v:.0f} ms" for k, v in res.items()),
-            flush=True,
-        )
-    print()
-    print(
-        f"| scene ({args.width}×{args.height}, MSAA 4) | triangles | full ms | baseline ms "
-        "| depth-only ms | full / baseline |"
-    )
-    print("|---|---|---|---|---|---|")
-    for label, tris, r in rows:
-        print(
-            f"| {label} | {tris:,} | {r['full']:.0f} | {r['baseline']:.0f} | {r['depth']:.0f} "
-            f"| {r['full'] / r['baseline']:.2f} |"
-        )
+        result["scenes"][scene] = row
+    result["loadavg_end"] = open("/proc/loadavg").read().split()[:3]
+    print(json.dumps(result, indent=1))
 
 
 if __name__ == "__main__":

@@ -20,9 +20,13 @@ from lumifolia.transfer import compute_transfer
 CHEAP_PRT = {"order": 4, "samples": 96, "bounces": 1}
 
 
-def baked_scene(scene, transfers=None, *, terrain_prt=True, order=None) -> BakedScene:
-    """A BakedScene with level 0 only. ``transfers``: per species name a Transfer or None
-    (clamped cosine); species missing from it get a cheap real PRT (CHEAP_PRT)."""
+def baked_scene(
+    scene, transfers=None, *, terrain_prt=True, order=None, levels=False, ctx=None
+) -> BakedScene:
+    """A BakedScene with level 0 only (``levels``: the whole chain — level 1 = the same mesh
+    and transfer, level 2 = its impostor captured with that transfer). ``transfers``: per
+    species name a Transfer or None (clamped cosine); species missing from it get a cheap
+    real PRT (CHEAP_PRT)."""
     transfers = dict(transfers or {})
     for sp in scene.species:
         if sp.name not in transfers:
@@ -30,10 +34,18 @@ def baked_scene(scene, transfers=None, *, terrain_prt=True, order=None) -> Baked
     if order is None:
         orders = [t.order for t in transfers.values() if t is not None]
         order = orders[0] if orders else 5
-    species = {
-        sp.name: BakedSpecies(sp.name, [sp.model], [transfers[sp.name]], None)
-        for sp in scene.species
-    }
+    species = {}
+    for sp in scene.species:
+        tr = transfers[sp.name]
+        if levels:
+            from lumifolia.render.impostor_capture import bake_impostor
+
+            imp = bake_impostor(
+                sp.model, tr if tr is not None and tr.order >= 3 else None, 8, 64, ctx=ctx
+            )
+            species[sp.name] = BakedSpecies(sp.name, [sp.model, sp.model], [tr, tr], imp)
+        else:
+            species[sp.name] = BakedSpecies(sp.name, [sp.model], [tr], None)
     terrain = None
     if terrain_prt and scene.terrain is not None:
         from lumifolia.envlight import terrain_transfer

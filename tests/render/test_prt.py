@@ -146,3 +146,31 @@ def test_sh_ringing_never_gives_negative_radiance(renderer):
     )
     centre = hdr[18:30, 26:38].reshape(-1, 3)
     assert centre.min() >= 0.0
+
+
+def test_plane_under_constant_sky_is_rho_L_at_every_level(renderer, gl_ctx):
+    """The same analytic case drawn at level 0, level 1 (own transfer) and as an impostor
+    (per-texel transfer, order 3): E = πL on the open plane, radiance ρL. Level 0/1 within
+    0.5 %; the impostor within 2 % (albedo through an 8-bit atlas)."""
+    from baking import baked_scene
+
+    from lumifolia.lod.check import forced
+    from lumifolia.render.frame import FrameRenderer
+
+    albedo = np.array([0.2, 0.5, 0.8])
+    radiance = np.array([1.5, 1.0, 0.5])
+    model = _plane(albedo)
+    scene = single_model_scene(model, constant_sky(radiance), look_camera((0, 0, 4), (0, 0, 0)))
+    baked = baked_scene(scene, {model.name: unoccluded_transfer(model)}, levels=True, ctx=gl_ctx)
+    fr = FrameRenderer(gl_ctx)
+    try:
+        for level, tol in ((0, 5e-3), (1, 5e-3), (2, 2e-2)):
+            settings = INDIRECT_ONLY.with_(lod=forced(level))
+            hdr = fr.render(baked, scene.cameras["main"], 64, 48, settings)
+            assert set(np.unique(fr.level_image()[18:30, 26:38])) == {level}
+            centre = hdr[18:30, 26:38].reshape(-1, 3)
+            np.testing.assert_allclose(
+                centre.mean(axis=0), albedo * radiance, rtol=tol, err_msg=f"level {level}"
+            )
+    finally:
+        fr.release()

@@ -140,3 +140,34 @@ def test_cascade_splits_and_stable_snapping():
         assert np.allclose(shift, np.round(shift), atol=1e-6)
     # nearer cascades have smaller texels
     assert all(a[i].texel_world < a[i + 1].texel_world for i in range(3))
+
+
+def test_ground_under_the_roof_at_every_level(gl_ctx):
+    """The roof drawn at level 0, level 1 and as an impostor (a sun-facing caster with its
+    baked depth in the cascades): the ground in its shadow is the sky-only prediction and
+    open ground the sun + sky one, at every level (1 % / 2 %; impostor shadow 4 %: its
+    silhouette comes from a 64-px atlas view)."""
+    from baking import baked_scene
+
+    from lumifolia.lod.check import forced
+    from lumifolia.render.frame import FrameRenderer
+
+    model = _roof()
+    shift = 2.0 / np.tan(np.radians(55))
+    points = [(0.0, 0.0, shift), (3.5, 0.0, 3.0)]
+    sky = constant_sky((SKY_L,) * 3, sun=make_sun(SUN_DIR, (E_SUN,) * 3))
+    cam = look_camera((0.0, 9.0, 7.0), (0.0, 0.0, 0.5), fov=45)
+    scene = single_model_scene(model, sky, cam, ground_half=12.0, ground_albedo=(GROUND_RHO,) * 3)
+    baked = baked_scene(scene, {model.name: None}, terrain_prt=False, levels=True, ctx=gl_ctx)
+    open_pred, shadow_pred = _predicted()
+    px = project(cam, W, H, points)
+    fr = FrameRenderer(gl_ctx)
+    try:
+        for level, tol in ((0, 0.02), (1, 0.02), (2, 0.04)):
+            hdr = fr.render(baked, cam, W, H, RenderSettings(msaa=1, sky=False, lod=forced(level)))
+            vals = np.array([hdr[r - 1 : r + 2, c - 1 : c + 2].mean(axis=(0, 1)) for r, c in px])
+            np.testing.assert_allclose(vals[1], open_pred, rtol=0.01, err_msg=f"level {level}")
+            np.testing.assert_allclose(vals[0], shadow_pred, rtol=tol, err_msg=f"level {level}")
+            assert (fr.level_image() == level).any()
+    finally:
+        fr.release()

@@ -17,6 +17,8 @@ import numpy as np
 from lumifolia.lod.cull import cull_spheres
 from lumifolia.lod.select import LodChoice, LodSettings, projected_size_px, select_lod
 
+CASTER_MIN_LEVEL = (0, 1, 2, 2)  # per cascade: the finest level a shadow caster is drawn at
+
 
 @dataclass
 class Batch:
@@ -102,9 +104,15 @@ def choose_levels(
 
 
 def _batches(
-    bounds: InstanceBounds, choice: LodChoice, mask: np.ndarray, fades: bool
+    bounds: InstanceBounds,
+    choice: LodChoice,
+    mask: np.ndarray,
+    fades: bool,
+    min_level: np.ndarray | int = 0,
 ) -> list[Batch]:
     level = choice.level.astype(np.int32)
+    top = bounds.n_levels[bounds.species_of] - 1
+    level = np.where(level >= 0, np.minimum(np.maximum(level, min_level), top), level)
     ok = mask & (level >= 0)
     out: list[Batch] = []
     n_species = bounds.offsets.size - 1
@@ -157,12 +165,17 @@ def plan_frame(
         cull_spheres(clip_from_world, bounds.centers, bounds.radii) if n else np.zeros(0, bool)
     )
     camera = _batches(bounds, choice, visible, fades=True)
-    casters = [
-        _batches(bounds, choice, cull_spheres(m, bounds.centers, bounds.radii), fades=False)
-        if n
-        else []
-        for m in (light_clips or [])
-    ]
+    casters = []
+    for i, m in enumerate(light_clips or []):
+        if n == 0:
+            casters.append([])
+            continue
+        lit = cull_spheres(m, bounds.centers, bounds.radii)
+        # coarser casters where the shadow texels are coarser: cascade i casts at level ≥ i
+        # (the two far cascades with impostors), and plants the camera does not see at
+        # level ≥ 1 (a full plant behind the viewer is the dearest caster of all)
+        floor = np.maximum(CASTER_MIN_LEVEL[min(i, len(CASTER_MIN_LEVEL) - 1)], ~visible * 1)
+        casters.append(_batches(bounds, choice, lit, fades=False, min_level=floor))
     levels = max(int(bounds.n_levels.max()) if bounds.n_levels.size else 1, 1)
     per_level = [0] * levels
     for b in camera:

@@ -63,11 +63,15 @@ class Programs:
         self.ctx = ctx
         self._progs: dict[tuple, moderngl.Program] = {}
 
-    def get(self, order: int, variant: str, depth_only: bool = False) -> moderngl.Program:
-        key = (order, variant, depth_only)
+    def get(
+        self, order: int, variant: str, depth_only: bool = False, env_order: int | None = None
+    ) -> moderngl.Program:
+        """``order``: the transfer's; ``env_order``: the environments' (default the same)."""
+        env_order = order if env_order is None else env_order
+        key = (order, variant, depth_only, env_order)
         if key not in self._progs:
             n2 = order * order
-            defines: dict[str, object] = {"SH_N": n2}
+            defines: dict[str, object] = {"SH_N": n2, "ENV_N": env_order * env_order}
             if variant == "terrain":
                 defines["TERRAIN"] = True
             elif variant == "impostor":
@@ -166,7 +170,7 @@ def draw_batches(
         s.env.use(UNIT_ENV)
         if b.level < len(s.levels):
             mg = s.levels[b.level]
-            prog = use(programs.get(mg.order, "mesh", depth_only))
+            prog = use(programs.get(mg.order, "mesh", depth_only, gpu.order))
             (mg.transfer_tex if prt else mg.fallback_transfer_tex()).use(UNIT_TRANSFER)
             for part in mg.parts:
                 if depth_only:

@@ -23,7 +23,9 @@ from lumifolia.render.environment import instance_env_texels
 from lumifolia.render.impostor_capture import TRANSFER_DIVISOR, fill_empty
 from lumifolia.render.impostor_textures import atlas_textures, transfer_texture
 from lumifolia.render.resources import FlatArray, ModelGPU, SkyTexture, TerrainGPU
+from lumifolia.transfer.types import Transfer
 
+COARSE_LEVEL_ORDER = 3  # SH order of the PRT at levels ≥ 1
 FLOATS_PER_INSTANCE = 20  # world_from_object columns + (index, fade, side, level)
 TERRAIN_LEVEL = 254
 
@@ -55,6 +57,15 @@ class Stream:
 
     def release(self) -> None:
         self._drop()
+
+
+def truncate(tr: Transfer | None, order: int) -> Transfer | None:
+    """The transfer's first order² coefficients (SH bands are ordered: a plain prefix)."""
+    if tr is None or tr.order <= order:
+        return tr
+    n2 = order * order
+    ir = None if tr.interreflected is None else tr.interreflected[:, :, :n2]
+    return Transfer(order, tr.shadowed[:, :, :n2], ir, tr.part_offsets, tr.settings, tr.input_hash)
 
 
 def coverage_cutoff(atlas: ImpostorAtlas) -> float:
@@ -165,9 +176,13 @@ class SpeciesGPU:
                 self.reprojected.append(k)
             elif tr is None and k > 0 and mesh is bs.levels[0]:
                 tr = bs.transfers[0]
-            key = (id(mesh), id(tr))
+            # coarser levels evaluate their PRT at order ≤ 3 (9 coefficients, not 25, per
+            # vertex): irradiance is nearly band-limited to order 3 (Ramamoorthi & Hanrahan
+            # 2001) and the simplified crowns are small on screen
+            k_order = order if k == 0 else min(order, COARSE_LEVEL_ORDER)
+            key = (id(mesh), id(tr), k_order)
             if key not in models:
-                models[key] = ModelGPU(ctx, mesh, tr, order)
+                models[key] = ModelGPU(ctx, mesh, truncate(tr, k_order), k_order)
             self.levels.append(models[key])
         self.impostor = None
         if bs.impostor is not None:

@@ -128,22 +128,20 @@ bool impostor_hit(vec3 eye, out ImpostorHit hit) {
 
 // Irradiance on the side seen (e0) and the other (e1): E = shadowed·L_res + inter·L_tot,
 // IMP_TN ≤ IMP_STRIDE = 9 coefficients (order 3) of the instance's object-frame environment (prt.glsl
-// layout). The transfer layers are blended over the 4 views with the albedo's weights.
+// layout). The transfer is read from the view with the largest weight only (9 fetches, not
+// 36: a quarter of the meadow's impostor shading cost; transfer varies slowly across views).
 void impostor_irradiance(ImpostorHit hit, int instance, out vec3 e0, out vec3 e1) {
+    int kb = 0;
+    for (int k = 1; k < 4; ++k) if (hit.w[k] > hit.w[kb]) kb = k;
     vec4 t[IMP_LAYERS];
-    for (int layer = 0; layer < IMP_LAYERS; ++layer) {
-        t[layer] = vec4(0.0);
-        for (int k = 0; k < 4; ++k) {
-            if (hit.w[k] > 0.0)
-                t[layer] += hit.w[k] * texture(u_imp_transfer, vec3(hit.uv[k], float(layer)));
-        }
-    }
+    for (int layer = 0; layer < IMP_LAYERS; ++layer)
+        t[layer] = texture(u_imp_transfer, vec3(hit.uv[kb], float(layer)));
     e0 = vec3(0.0);
     e1 = vec3(0.0);
-    ivec2 eb = flat_coord(u_env, instance * 2 * SH_N);
+    ivec2 eb = flat_coord(u_env, instance * 2 * ENV_N);
     for (int k = 0; k < IMP_TN; ++k) {
         vec3 l_res = texelFetch(u_env, eb + ivec2(k, 0), 0).rgb;
-        vec3 l_tot = texelFetch(u_env, eb + ivec2(SH_N + k, 0), 0).rgb;
+        vec3 l_tot = texelFetch(u_env, eb + ivec2(ENV_N + k, 0), 0).rgb;
         int q0 = k, q1 = IMP_STRIDE + k, q2 = 2 * IMP_STRIDE + k, q3 = 3 * IMP_STRIDE + k;
         e0 += t[q0 / 4][q0 % 4] * l_res + t[q1 / 4][q1 % 4] * l_tot;
         e1 += t[q2 / 4][q2 % 4] * l_res + t[q3 / 4][q3 % 4] * l_tot;
