@@ -10,7 +10,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from lumifolia.cache import load_npz
 
@@ -23,12 +22,6 @@ def _env(tmp_path: Path) -> dict:
     return env
 
 
-# Not strict: the race needs the two runs to overlap at the end, which is likely, not certain.
-@pytest.mark.xfail(
-    strict=False,
-    reason="transfer: the run that finishes first removes the shared partial-chunk folder "
-    "(store.remove_partial) while the other still renames a chunk into it: exit 2, ENOENT",
-)
 def test_two_prt_runs_at_once_share_one_cache(tmp_path):
     shared = tmp_path / "shared"
     alone = tmp_path / "alone"
