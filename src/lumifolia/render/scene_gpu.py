@@ -99,8 +99,10 @@ def unshadowed_atlas_transfer(atlas: ImpostorAtlas, order: int = 3) -> np.ndarra
     n = atlas.normal[..., :3].astype(np.float64) / 255.0
     covered = a > 1e-3
     n = np.where(covered[..., None], n / np.maximum(a[..., None], 1e-3), 1.0) * 2.0 - 1.0
-    n[~covered] = (0.0, 1.0, 0.0)
-    n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-6)
+    length = np.linalg.norm(n, axis=-1)
+    # uncovered texels, and 8-bit normals of faint texels that quantise to zero length
+    n[~covered | (length < 1e-3)] = (0.0, 1.0, 0.0)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
     h, w = a.shape
     f = TRANSFER_DIVISOR
     n2 = order * order
