@@ -58,13 +58,6 @@ KNOWN: dict[str, str] = {
     "option/render --ev inf": "render: --ev inf is not refused (renders on)",
     "option/render --msaa 0": "render: the msaa error does not name --msaa",
     "option/render --msaa 1000": "render: the msaa error does not name --msaa",
-    "option/plant info --lod -1": "plants: the --lod error does not name --lod",
-    "option/plant info --lod 1000": "plants: --lod 1000 is accepted",
-    "option/plant info --scale nan": "plants: the --scale error does not name --scale",
-    "option/plant info --scale 0": "plants: the --scale error does not name --scale",
-    "option/plant info --scale -1": "plants: the --scale error does not name --scale",
-    "option/plant info --scale inf": "plants: the --scale error does not name --scale",
-    "option/compare --width 100000": "reference: --width 100000 is not refused (runs on)",
 }
 
 

@@ -162,13 +162,29 @@ def _list(args) -> dict | list:
     return None
 
 
+# Each level halves the bark and thins the leaf cards; past 8 nothing is left to remove.
+MAX_LOD = 8
+
+
 def _common(p: argparse.ArgumentParser) -> None:
+    from lumifolia.cli import float_in_range, int_in_range
+
     p.add_argument("plant", help="model file (.obj, .glb, .gltf, species .toml) or species name")
     p.add_argument("--seed", type=int, default=None, help="seed for procedural species")
     p.add_argument("--up-axis", choices=["y", "z"], default="y", help="source up axis")
-    p.add_argument("--scale", type=float, default=1.0, help="multiply coordinates (units → m)")
+    p.add_argument(
+        "--scale",
+        type=float_in_range(1e-9, 1e9),
+        default=1.0,
+        help="multiply coordinates (units → m; finite, > 0)",
+    )
     p.add_argument("--data-root", default=None, help="data root for species files' paths")
-    p.add_argument("--lod", type=int, default=0, help="simplification level (0 = full)")
+    p.add_argument(
+        "--lod",
+        type=int_in_range(0, MAX_LOD),
+        default=0,
+        help=f"simplification level (0 = full … {MAX_LOD})",
+    )
 
 
 def register(subparsers) -> None:

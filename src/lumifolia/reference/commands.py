@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lumifolia.cli import add_json_flag, set_handler
+from lumifolia.cli import add_json_flag, int_in_range, set_handler
 from lumifolia.errors import LumifoliaError
 
 # Defaults sized for a 2-core machine: the default meadow (2,654 plants) compares within
@@ -37,17 +37,22 @@ def register(subparsers) -> None:
     p.add_argument("--camera", default=None, help="camera name (default: the scene's first)")
     p.add_argument(
         "--spp",
-        type=int,
+        type=int_in_range(1, 1 << 20),
         default=DEFAULT_SPP,
         help=f"reference samples per pixel (default {DEFAULT_SPP}: sized so that the default "
         "run finishes within 10 minutes on 2 cores; 256 or more for publication figures)",
     )
     p.add_argument(
-        "--spp-per-pass", type=int, default=16, help="samples per cached pass (default 16)"
+        "--spp-per-pass",
+        type=int_in_range(1, 4096),
+        default=16,
+        help="samples per cached pass (default 16)",
     )
-    p.add_argument("--max-depth", type=int, default=16, help="path length limit (default 16)")
-    p.add_argument("--width", type=int, default=DEFAULT_WIDTH)
-    p.add_argument("--height", type=int, default=DEFAULT_HEIGHT)
+    p.add_argument(
+        "--max-depth", type=int_in_range(1, 1024), default=16, help="path length limit (default 16)"
+    )
+    p.add_argument("--width", type=int_in_range(1, 16384), default=DEFAULT_WIDTH)
+    p.add_argument("--height", type=int_in_range(1, 16384), default=DEFAULT_HEIGHT)
     p.add_argument(
         "--quality",
         choices=["draft", "final"],
@@ -107,6 +112,9 @@ def _run(args: argparse.Namespace) -> dict:
         raise LumifoliaError(
             "--spp, --spp-per-pass and --max-depth must be ≥ 1, --width/--height ≥ 8"
         )
+    from lumifolia.limits import check_limit
+
+    check_limit("render_pixels", args.width * args.height, "--width × --height")
     settings = _parse_settings(args.render_set)
     if settings:  # fail before minutes of path tracing, not after
         try:
