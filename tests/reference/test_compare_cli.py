@@ -71,8 +71,16 @@ def test_compare_bad_scene_file_exits_2(tmp_path, capsys):
     assert "broken.toml" in capsys.readouterr().err
 
 
-def test_compare_refuses_bad_numbers(tmp_path, capsys):
-    assert main(["compare", "tiny", "--spp", "0", "--out-dir", str(tmp_path)]) == 2
+@pytest.mark.parametrize(
+    "option", [["--spp", "0"], ["--width", "100000"], ["--height", "-1"], ["--max-depth", "0"]]
+)
+def test_compare_refuses_bad_numbers(tmp_path, capsys, option):
+    with pytest.raises(SystemExit) as exc:  # argparse's range check exits from inside main
+        main(["compare", "tiny", *option, "--out-dir", str(tmp_path)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert option[0] in err and len(err.strip().splitlines()) == 1
+    assert not any(tmp_path.iterdir())  # nothing written
 
 
 def test_compare_refuses_unknown_render_settings(tmp_path, capsys):

@@ -17,12 +17,7 @@ def ensure_variant(variant: str | None = None) -> str:
 
     Returns the active variant's name.
     """
-    try:
-        import mitsuba as mi
-    except ImportError as exc:  # pragma: no cover - mitsuba is a hard dependency
-        raise LumifoliaError(
-            "the reference renderer needs the 'mitsuba' package (pip install mitsuba)"
-        ) from exc
+    import mitsuba as mi  # a hard dependency (pyproject), imported late: it is slow to load
     wanted = variant or os.environ.get("LUMIFOLIA_MITSUBA_VARIANT")
     candidates = (wanted,) if wanted else PREFERRED_VARIANTS
     errors = []

@@ -6,7 +6,6 @@ import argparse
 import resource
 
 from lumifolia.cli import add_json_flag, count, int_in_range, set_handler
-from lumifolia.errors import LumifoliaError
 from lumifolia.transfer import guard
 
 
@@ -62,12 +61,8 @@ def register(subparsers) -> None:
 
 
 def _load(spec: str):
-    try:
-        from lumifolia.plants import load_plant
-    except ImportError as exc:  # the plants area not installed/finished
-        raise LumifoliaError(
-            f"cannot load plants ({exc}); lumifolia.plants.load_plant is missing"
-        ) from None
+    from lumifolia.plants import load_plant
+
     return load_plant(spec)
 
 
