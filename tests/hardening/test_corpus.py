@@ -53,12 +53,7 @@ with tempfile.TemporaryDirectory() as _d:
     CASE_NAMES = [c.name for c in GEN.make_corpus(_d)]
 
 # case → "<area>: <what is still wrong>" (re-checked near the deadline; strict xfail)
-KNOWN: dict[str, str] = {
-    "option/render --ev nan": "render: --ev nan is not refused (renders on)",
-    "option/render --ev inf": "render: --ev inf is not refused (renders on)",
-    "option/render --msaa 0": "render: the msaa error does not name --msaa",
-    "option/render --msaa 1000": "render: the msaa error does not name --msaa",
-}
+KNOWN: dict[str, str] = {}
 
 
 @pytest.fixture(scope="module")

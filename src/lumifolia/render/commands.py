@@ -10,7 +10,8 @@ from lumifolia.errors import LumifoliaError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from lumifolia.cli import add_json_flag, set_handler
+    from lumifolia.cli import add_json_flag, finite_float, int_in_range, set_handler
+    from lumifolia.render.tonemap import DEFAULT_DISPLAY, DISPLAY_TRANSFORMS
 
     p = subparsers.add_parser(
         "render",
@@ -28,13 +29,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out", default="frame.png", help="output .png (tone-mapped) or .exr (linear HDR)"
     )
-    p.add_argument("--width", type=int, default=1280)
-    p.add_argument("--height", type=int, default=976)
+    p.add_argument("--width", type=int_in_range(1, 16384), default=1280)
+    p.add_argument("--height", type=int_in_range(1, 16384), default=976)
     p.add_argument("--mode", choices=["full", "baseline"], default="full")
     p.add_argument("--camera", help="camera name in the scene (default: its first camera)")
     ev = p.add_mutually_exclusive_group()
     ev.add_argument(
-        "--ev", type=float, help="manual exposure: radiance scaled by 2^-EV before tone mapping"
+        "--ev",
+        type=finite_float,
+        help="manual exposure: radiance scaled by 2^-EV before tone mapping",
     )
     ev.add_argument(
         "--auto-exposure",
@@ -45,7 +48,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-prt", action="store_true", help="unshadowed SH irradiance instead of PRT")
     p.add_argument("--no-translucency", action="store_true")
     p.add_argument("--no-normal-maps", action="store_true")
-    p.add_argument("--msaa", type=int, default=4, help="samples per pixel (1 = off)")
+    p.add_argument(
+        "--msaa", type=int, choices=[1, 2, 4, 8, 16], default=4, help="samples per pixel (1 = off)"
+    )
+    p.add_argument(
+        "--display",
+        choices=DISPLAY_TRANSFORMS,
+        default=DEFAULT_DISPLAY,
+        help=f"display transform of PNG output (default {DEFAULT_DISPLAY}: Khronos PBR Neutral, "
+        "hue-preserving; agx; aces = the old per-channel fit); EXR stays linear",
+    )
     p.add_argument(
         "--no-local-env",
         action="store_true",
@@ -147,7 +159,12 @@ def run(args: argparse.Namespace) -> dict:
     renderer = default_renderer()
     hdr = renderer.render(baked, camera, args.width, args.height, settings)
     stats = renderer.stats
-    save_image(out, hdr, exposure=exposure_scale(hdr, settings.ev, settings.key_value))
+    save_image(
+        out,
+        hdr,
+        exposure=exposure_scale(hdr, settings.ev, settings.key_value),
+        display=args.display,
+    )
     return {
         "out": str(out),
         "width": args.width,

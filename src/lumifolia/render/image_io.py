@@ -24,9 +24,11 @@ def save_image(
     exposure: float | None = None,
     ev: float | None = None,
     key: float = 0.18,
+    display: str | None = None,
 ) -> Path:
     """Write ``hdr`` (H, W, 3) linear radiance: .png → tone-mapped sRGB (auto exposure unless
-    ``exposure``/``ev``), .exr → the linear values themselves. Returns the path."""
+    ``exposure``/``ev``; ``display`` picks the display transform, default the renderer's),
+    .exr → the linear values themselves. Returns the path."""
     path = Path(path)
     img = np.asarray(hdr, np.float32)
     if img.ndim != 3 or img.shape[2] < 3:
@@ -35,7 +37,7 @@ def save_image(
     if suffix == ".png":
         from PIL import Image
 
-        ldr = to_uint8(tonemap(img[..., :3], exposure=exposure, ev=ev, key=key))
+        ldr = to_uint8(tonemap(img[..., :3], exposure=exposure, ev=ev, key=key, display=display))
         with atomic_path(path, suffix=".png") as tmp:
             Image.fromarray(ldr, "RGB").save(tmp, format="PNG")
     elif suffix == ".exr":
