@@ -219,15 +219,15 @@ def test_make_bad_arguments_exit_2(capsys, tmp_path, argv, problem):
 def test_make_width_limit_is_checked_before_allocating(tmp_path):
     """`--width 100000` would be 5·10⁹ pixels (60 GB of float32 RGB); it must be refused in
     the real process within a small memory bound, naming the limit's variable."""
-    import resource
-
     r = subprocess.run(
         [
             sys.executable,
             "-c",
-            "import resource, sys; from lumifolia.cli import main; rc = main(sys.argv[1:]); "
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr); "
-            "sys.exit(rc)",
+            # VmHWM, not ru_maxrss: Linux carries ru_maxrss over fork and exec, so under a
+            # big pytest process it reports the parent's peak, not this command's
+            "import re, sys; from lumifolia.cli import main; rc = main(sys.argv[1:]); "
+            "hwm = re.search(r'VmHWM:\\s+(\\d+)', open('/proc/self/status').read()); "
+            "print(hwm.group(1), file=sys.stderr); sys.exit(rc)",
             "sky",
             "make",
             "--sun-elevation",
@@ -241,7 +241,6 @@ def test_make_width_limit_is_checked_before_allocating(tmp_path):
         text=True,
         timeout=120,
     )
-    assert resource is not None
     err = r.stderr.strip().splitlines()
     assert r.returncode == 2 and r.stdout == "" and "Traceback" not in r.stderr
     assert "LUMIFOLIA_MAX_SKY_PIXELS" in err[0] and "--width 100000" in err[0]
