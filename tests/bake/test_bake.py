@@ -142,3 +142,43 @@ def test_switches_leave_parts_out(scene, tmp_path):
         assert len(bs.levels) == 1 and bs.impostor is None
     # open sky for every instance when no environments were baked
     assert np.array_equal(b.environment("ball")[2], np.asarray(scene.sky.sh, np.float32)[:9])
+
+
+def test_memory_estimate_grows_with_instances_and_refuses_before_work(scene, tmp_path, monkeypatch):
+    """The up-front estimate scales with the instances; over the memory limit the bake is
+    refused at once, naming the scene and the limit's variable, with nothing written."""
+    from dataclasses import replace
+
+    from lumifolia.errors import LumifoliaError
+
+    def repeated(k):
+        out = replace(scene, species=[replace(sp) for sp in scene.species])
+        for sp in out.species:
+            sp.world_from_object = np.repeat(sp.world_from_object, k, axis=0)
+        return out
+
+    small = bake_run.memory_estimate(scene, TINY)
+    big = bake_run.memory_estimate(repeated(10), TINY)
+    assert small > 0
+    n2 = TINY.sh_order**2
+    per_instance = bake_run.ENV_SAMPLE_BYTES + bake_run.ENV_COPIES * n2 * 3 * 8
+    assert big - small == pytest.approx(9 * scene.n_instances * per_instance, rel=1e-9)
+
+    huge = repeated(4000)  # tens of thousands of instances: over a 64 MiB limit
+    assert bake_run.memory_estimate(huge, TINY) > 64 * 2**20
+    monkeypatch.setenv("LUMIFOLIA_MAX_MEMORY_MB", "64")
+    root = tmp_path / "cache"
+    with pytest.raises(LumifoliaError) as err:
+        bake(huge, TINY, cache_dir=root)
+    assert "LUMIFOLIA_MAX_MEMORY_MB" in str(err.value) and "baking scene" in str(err.value)
+    assert not root.exists()  # refused before the cache folder was even made
+
+
+def test_unwritable_cache_is_refused_before_work(scene, tmp_path):
+    from lumifolia.errors import LumifoliaError
+
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    with pytest.raises(LumifoliaError) as err:
+        bake(scene, TINY, cache_dir=blocker / "cache")
+    assert "bake cache folder" in str(err.value)

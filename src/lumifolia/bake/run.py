@@ -31,9 +31,37 @@ from lumifolia.bake.parts import (
     bake_transfer,
 )
 from lumifolia.baked import BakedScene, BakedSpecies, BakeSettings
-from lumifolia.cache import default_cache_dir
-from lumifolia.limits import check_limit
+from lumifolia.cache import default_cache_dir, ensure_writable_dir
+from lumifolia.limits import check_limit, check_memory
 from lumifolia.scene.types import Scene
+
+# Bytes an instance's local environment holds at once while it is computed, clustered and
+# interpolated: the per-direction radiance samples (128 directions × RGB float64) and about
+# four copies of its (n², 3) float64 SH vector (local, features, cluster map, interpolated).
+ENV_SAMPLE_BYTES = 128 * 3 * 8
+ENV_COPIES = 4
+
+
+def memory_estimate(scene: Scene, settings: BakeSettings) -> int:
+    """Peak bytes of the scene-wide parts, up front (an upper bound; PRT checks its own).
+
+    Local environments grow with the instances, impostor atlases with the distinct models;
+    the terrain transfer with its vertices. Checked before any work so a scene that cannot
+    fit is refused at once instead of after minutes of baking.
+    """
+    n2 = settings.sh_order**2
+    total = 0
+    if settings.local_env and scene.n_instances > 1:
+        total += scene.n_instances * (ENV_SAMPLE_BYTES + ENV_COPIES * n2 * 3 * 8)
+    if settings.terrain_prt and scene.terrain is not None:
+        v = int(scene.terrain.positions.shape[0])
+        total += v * (64 * 3 * 8 + n2 * 8)  # 64 directions a vertex, float64, and its vector
+    if settings.lod:
+        models = {id(sp.model) for sp in scene.species}
+        texels = (settings.impostor_grid * settings.impostor_px) ** 2
+        # 2× supersampled float32 RGBA capture targets (3 atlases) plus the kept copies
+        total += len(models) * texels * (4 * 3 * 4 * 4 + 3 * 4 * 4)
+    return int(total)
 
 
 def _plan(scene: Scene, settings: BakeSettings) -> list[str]:
@@ -68,7 +96,10 @@ def bake(
     settings = settings or BakeSettings()
     check_limit("sh_order", settings.sh_order, "bake settings")
     check_limit("prt_samples", settings.prt_samples, "bake settings")
+    check_limit("instances", scene.n_instances, f"scene {scene.name!r}")
     root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    check_memory(memory_estimate(scene, settings), f"baking scene {scene.name!r}")
+    ensure_writable_dir(root, "bake cache folder")  # before minutes of work, not after
     plan = _plan(scene, settings)
     timings: dict[str, float] = {name: 0.0 for name in plan}
     hits: dict[str, bool] = {}
