@@ -42,7 +42,9 @@ def default_renderer(
     from lumifolia.render.frame import default_renderer as frame_renderer
 
     try:
-        rs = RenderSettings(mode=mode, **settings)
+        # the reference has no aerial perspective and no ground detail maps: ours neither,
+        # unless asked for (--set aerial=true / ground_detail=true)
+        rs = RenderSettings(mode=mode, **{"aerial": False, "ground_detail": False, **settings})
     except TypeError as exc:
         raise LumifoliaError(f"unknown render setting: {exc}") from exc
     r = frame_renderer()

@@ -49,6 +49,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-translucency", action="store_true")
     p.add_argument("--no-normal-maps", action="store_true")
     p.add_argument(
+        "--aerial", action="store_true", help="aerial perspective from the scene's sun and sky"
+    )
+    p.add_argument(
+        "--ground-detail", action="store_true", help="the terrain's ground material detail maps"
+    )
+    p.add_argument(
         "--msaa", type=int, choices=[1, 2, 4, 8, 16], default=4, help="samples per pixel (1 = off)"
     )
     p.add_argument(
@@ -140,6 +146,8 @@ def run(args: argparse.Namespace) -> dict:
         prt=not args.no_prt,
         translucency=not args.no_translucency,
         normal_maps=not args.no_normal_maps,
+        aerial=args.aerial,
+        ground_detail=args.ground_detail,
         msaa=args.msaa,
         ev=args.ev,
     ).validated()

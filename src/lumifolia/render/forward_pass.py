@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
+from lumifolia.errors import LumifoliaError
 from lumifolia.lod.impostor import TRANSFER_ORDER
 from lumifolia.lod.plan import Batch
 from lumifolia.render.cascades import Cascade
@@ -21,6 +22,8 @@ from lumifolia.render.settings import RenderSettings
 from lumifolia.render.shader_units import (
     UNIT_COLOR,
     UNIT_ENV,
+    UNIT_GROUND_ALBEDO,
+    UNIT_GROUND_NORMAL,
     UNIT_IMP_ALBEDO,
     UNIT_IMP_NORMAL,
     UNIT_IMP_TRANSFER,
@@ -54,6 +57,64 @@ class FrameLights:
     sun_dir: np.ndarray
     sun_irradiance: np.ndarray
     ambient_irradiance: np.ndarray
+
+
+def scene_atmosphere(scene):
+    """The air of aerial perspective: the physical sky's turbidity (else 3), world y = 0 at
+    sea level (scene heights are relative; the altitude term is a small correction)."""
+    from lumifolia.atmosphere import atmosphere_from_turbidity
+
+    meta = getattr(scene.sky, "meta", None) or {}
+    phys = meta.get("physical") if isinstance(meta.get("physical"), dict) else {}
+    t = phys.get("turbidity", meta.get("turbidity", 3.0))
+    return atmosphere_from_turbidity(float(t))
+
+
+def scene_aerial_uniforms(scene) -> dict:
+    """``u_aerial.*`` for the scene's sun and sky, the light's gain matched to the sky's
+    horizon (distant terrain fades to the horizon colour of the sky that lights it)."""
+    from lumifolia.atmosphere import AerialLight, aerial_uniforms
+
+    atm = scene_atmosphere(scene)
+    light = AerialLight.from_skylight(scene.sky)
+    try:
+        light = light.matched_to_horizon(atm, scene.sky)
+    except LumifoliaError:  # a sky map too coarse for a horizon band: plain single scattering
+        pass
+    return aerial_uniforms(atm, light)
+
+
+class GroundGPU:
+    """The ground material's texture arrays (lumifolia.ground.ground_textures), uploaded once."""
+
+    def __init__(self, ctx: moderngl.Context, size: int = 256):
+        from lumifolia.ground import ground_textures
+
+        gt = ground_textures(size)
+        n = gt.albedo.shape[1]
+        layers = gt.albedo.shape[0]
+        self.textures = []
+        for arr in (gt.albedo, gt.normal):
+            tex = ctx.texture_array((n, n, layers), 3, arr.astype(np.float16).tobytes(), dtype="f2")
+            tex.repeat_x = tex.repeat_y = True
+            tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            tex.build_mipmaps()
+            self.textures.append(tex)
+        self.mean = np.asarray(gt.mean, np.float32)
+        self.tile = np.array([c.tile_size_m for c in gt.classes], np.float32)
+
+    def bind(self, prog: moderngl.Program) -> None:
+        self.textures[0].use(UNIT_GROUND_ALBEDO)
+        self.textures[1].use(UNIT_GROUND_NORMAL)
+        set_uniform(prog, "u_ground_albedo", UNIT_GROUND_ALBEDO)
+        set_uniform(prog, "u_ground_normal", UNIT_GROUND_NORMAL)
+        set_uniform_bytes(prog, "u_ground_mean", self.mean.tobytes())
+        set_uniform_bytes(prog, "u_ground_tile", self.tile.tobytes())
+
+    def release(self) -> None:
+        for t in self.textures:
+            t.release()
+        self.textures = []
 
 
 class Programs:
@@ -204,8 +265,17 @@ def draw_batches(
 
 
 def draw_terrain(
-    ctx, programs: Programs, gpu: SceneGPU, white, *, depth_only: bool, prt: bool, setup
+    ctx,
+    programs: Programs,
+    gpu: SceneGPU,
+    white,
+    *,
+    depth_only: bool,
+    prt: bool,
+    setup,
+    ground: GroundGPU | None = None,
 ) -> int:
+    """``ground``: the ground material to bind (None = off)."""
     t = gpu.terrain
     if t is None:
         return 0
@@ -226,6 +296,13 @@ def draw_terrain(
     set_uniform(prog, "u_isotropy", 1.0)
     set_uniform(prog, "u_f0", 0.0)
     set_uniform(prog, "u_vertex_offset", 0)
+    set_uniform(prog, "u_use_ground", ground is not None)
+    # the array samplers on their own units even when off: two sampler types on one unit
+    # (the default 0 is the colour texture's) fail the draw
+    set_uniform(prog, "u_ground_albedo", UNIT_GROUND_ALBEDO)
+    set_uniform(prog, "u_ground_normal", UNIT_GROUND_NORMAL)
+    if ground is not None:
+        ground.bind(prog)
     ctx.disable(moderngl.CULL_FACE)
     part_vao(ctx, prog, t.vbo, t.ibo, gpu.terrain_stream, True).render(moderngl.TRIANGLES)
     return t.n_triangles
@@ -237,6 +314,23 @@ class ForwardPass:
     def __init__(self, ctx: moderngl.Context, programs: Programs):
         self.ctx = ctx
         self.programs = programs
+        self._ground: GroundGPU | None = None
+        self._aerial: tuple[object, dict] | None = None  # (the scene, its u_aerial values)
+
+    def ground(self) -> GroundGPU:
+        if self._ground is None:
+            self._ground = GroundGPU(self.ctx)
+        return self._ground
+
+    def aerial_values(self, scene) -> dict:
+        if self._aerial is None or self._aerial[0] is not scene:
+            self._aerial = (scene, scene_aerial_uniforms(scene))
+        return self._aerial[1]
+
+    def release(self) -> None:
+        if self._ground is not None:
+            self._ground.release()
+            self._ground = None
 
     def _frame_uniforms(
         self,
@@ -303,8 +397,13 @@ class ForwardPass:
         if atlas is not None:
             atlas.use(UNIT_SHADOW)
 
+        aerial = self.aerial_values(gpu.baked.scene) if settings.aerial else None
+
         def setup(prog):
             self._frame_uniforms(prog, lights, cascades, atlas_size, settings)
+            set_uniform(prog, "u_use_aerial", aerial is not None)
+            for k, v in (aerial or {}).items():
+                set_uniform(prog, k, v)
 
         prt = settings.prt
         a2c = settings.msaa > 1
@@ -314,8 +413,16 @@ class ForwardPass:
             tris = draw_batches(
                 ctx, self.programs, gpu, batches, white, depth_only=False, prt=prt, setup=setup
             )
+            ground = self.ground() if settings.ground_detail and gpu.terrain is not None else None
             tris += draw_terrain(
-                ctx, self.programs, gpu, white, depth_only=False, prt=prt, setup=setup
+                ctx,
+                self.programs,
+                gpu,
+                white,
+                depth_only=False,
+                prt=prt,
+                setup=setup,
+                ground=ground,
             )
         finally:
             if a2c:

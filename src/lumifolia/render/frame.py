@@ -261,6 +261,7 @@ class FrameRenderer:
             if o is not None:
                 o.release()
         self._gpu = self._target = self._shadow = None
+        self.forward.release()
 
 
 _default: FrameRenderer | None = None

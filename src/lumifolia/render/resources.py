@@ -223,6 +223,18 @@ class InstanceSet:
         self.env_tex.release()
 
 
+def ground_weights(terrain: Terrain) -> np.ndarray:
+    """(V, 4) ground-class weights per terrain vertex (lumifolia.ground.blend), from slope.
+
+    The Terrain keeps no land-cover raster (a land-cover drape becomes per-vertex albedo or a
+    colour texture; ``meta["drape"]`` holds only its file), so slope is what there is."""
+    from lumifolia.ground import weights_from_slope
+    from lumifolia.terrain import slope_degrees
+
+    p = np.asarray(terrain.positions, np.float64)
+    return weights_from_slope(slope_degrees(terrain, p[:, 0], p[:, 2]))
+
+
 class TerrainGPU:
     """The terrain mesh: vertices with albedo, its transfer, one identity instance."""
 
@@ -233,7 +245,14 @@ class TerrainGPU:
         uvs = terrain.uvs if terrain.uvs is not None else np.zeros((v, 2), np.float32)
         tangents = np.tile(np.array([1, 0, 0, 1], np.float32), (v, 1))
         data = np.hstack(
-            [terrain.positions, terrain.normals, tangents, uvs, terrain.albedo]
+            [
+                terrain.positions,
+                terrain.normals,
+                tangents,
+                uvs,
+                terrain.albedo,
+                ground_weights(terrain),
+            ]
         ).astype(np.float32)
         self.vbo = ctx.buffer(data.tobytes())
         self.ibo = ctx.buffer(np.ascontiguousarray(terrain.faces, np.int32).tobytes())

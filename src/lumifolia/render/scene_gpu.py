@@ -296,8 +296,9 @@ def part_vao(
     vao = stream.vaos.get(key)
     if vao is not None:
         return vao
-    names = ["in_position", "in_normal", "in_tangent", "in_uv"] + (["in_color"] if terrain else [])
-    sizes = [3, 3, 4, 2] + ([3] if terrain else [])
+    extra = ["in_color", "in_weights"] if terrain else []
+    names = ["in_position", "in_normal", "in_tangent", "in_uv"] + extra
+    sizes = [3, 3, 4, 2] + ([3, 4] if terrain else [])
     fmt, used = [], []
     for name, size in zip(names, sizes, strict=True):
         if name in prog:

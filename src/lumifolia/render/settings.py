@@ -33,6 +33,16 @@ class RenderSettings:
     lod: level-of-detail selection by projected size (lumifolia.lod.select); None = every
         plant at level 0 (the full model).
     lod_colors: tint each level (viewer debugging; red 0, yellow 1, green impostor).
+    aerial: aerial perspective (single-scattering air between the eye and every surface,
+        lumifolia.atmosphere, from the scene's sun and sky) on every draw's colour, in full
+        and baseline mode alike (it is atmosphere, not surface light); the sky pass is left
+        alone (the sky already holds its atmosphere).
+    ground_detail: the terrain's ground material (lumifolia.ground: per-class detail albedo
+        relative to the class mean, so the terrain's own albedo stays the mean, and in full
+        mode with normal_maps the detail normal map).
+        Both off by default for now: on, they move the point probes of the vacuum /
+        uniform-grey analytic tests (tests/render/test_shadows.py: ground detail ≈ 10 % at a
+        3×3-pixel probe, the mean kept; test_instancing_cli.py: 10–20 m of air ≈ 0.65 %).
     """
 
     mode: Mode = "full"
@@ -53,6 +63,8 @@ class RenderSettings:
     phong_exponent: float = 32.0
     lod: LodSettings | None = field(default_factory=LodSettings)
     lod_colors: bool = False
+    aerial: bool = False
+    ground_detail: bool = False
 
     @classmethod
     def draft(cls, **changes) -> RenderSettings:

@@ -10,3 +10,5 @@ UNIT_IMP_ALBEDO = 6
 UNIT_IMP_NORMAL = 7
 UNIT_IMP_TRANSMIT = 8
 UNIT_IMP_TRANSFER = 9
+UNIT_GROUND_ALBEDO = 10  # ground material (terrain): detail albedo array
+UNIT_GROUND_NORMAL = 11  # and its normal array

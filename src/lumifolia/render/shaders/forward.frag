@@ -6,6 +6,12 @@
 #include "shadow_sample.glsl"
 #include "dither.glsl"
 #include "prt.glsl"
+#ifndef DEPTH_ONLY
+#include "aerial.glsl"
+#ifdef TERRAIN
+#include "ground_material.glsl"
+#endif
+#endif
 #ifdef IMPOSTOR
 #define IMPOSTOR_FRAGMENT
 #include "impostor.glsl"
@@ -21,6 +27,9 @@ centroid in vec3 v_e0;
 centroid in vec3 v_e1;
 centroid in vec3 v_color;
 centroid in float v_view_depth;
+#endif
+#ifdef TERRAIN
+centroid in vec4 v_ground_weights;  // class weights (lumifolia.ground.blend), per vertex
 #endif
 
 uniform mat4 u_view_proj;
@@ -52,6 +61,18 @@ uniform bool u_lod_colors;
 uniform vec3 u_ambient_irradiance;  // baseline: sky irradiance of an open horizontal plane
 uniform float u_phong_exponent;
 uniform float u_imp_depth_bias;  // object-frame units (shadow casters only)
+
+#ifndef DEPTH_ONLY
+uniform Aerial u_aerial;         // atmosphere.aerial_uniforms()
+uniform bool u_use_aerial;
+#ifdef TERRAIN
+uniform sampler2DArray u_ground_albedo;  // GroundTextures.albedo, a layer per class
+uniform sampler2DArray u_ground_normal;  // GroundTextures.normal
+uniform vec3 u_ground_mean[GROUND_CLASSES];
+uniform float u_ground_tile[GROUND_CLASSES];
+uniform bool u_use_ground;
+#endif
+#endif
 
 layout(location = 0) out vec4 f_color;
 layout(location = 1) out uint f_level;  // 255 - level code (clear 0 = background, 255)
@@ -120,6 +141,20 @@ void main() {
         n_geo = -n_geo;
         n = -n;
     }
+#ifdef TERRAIN
+    if (u_use_ground) {
+        // detail albedo relative to its class mean: the terrain's own albedo stays the mean
+        vec3 tb_t = normalize(vec3(1.0, 0.0, 0.0) - n_geo * n_geo.x);
+        vec3 tb_b = cross(tb_t, n_geo);  // +z projected; the normal map's B = +v = +z
+        vec3 detail, n_detail;
+        ground_surface(u_ground_albedo, u_ground_normal, u_ground_mean, u_ground_tile, world.xz,
+                       v_ground_weights, n_geo, tb_t, tb_b, detail, n_detail);
+        vec3 mean = vec3(0.0);
+        for (int k = 0; k < GROUND_CLASSES; ++k) mean += v_ground_weights[k] * u_ground_mean[k];
+        albedo *= detail / max(mean, vec3(1e-4));
+        if (u_use_normal_maps && u_mode == 0) n = n_detail;
+    }
+#endif
     float view_depth = v_view_depth;
     vec3 e_near = front ? v_e0 : v_e1;
     vec3 e_far = front ? v_e1 : v_e0;
@@ -163,6 +198,11 @@ void main() {
                 * pow(max(dot(n, h), 0.0), u_phong_exponent);
             color += (albedo / PI + vec3(spec)) * u_sun_irradiance * nl * vis;
         }
+    }
+    if (u_use_aerial) {
+        vec3 to = world - u_eye;
+        float dist = length(to);
+        color = aerial_apply(u_aerial, color, u_eye.y, to / max(dist, 1e-6), dist);
     }
 #ifndef TERRAIN
     if (u_lod_colors) color = lod_tint(v_extra.w) * (0.3 + dot(color, vec3(0.2126, 0.7152, 0.0722)));

@@ -23,6 +23,8 @@ in vec4 in_tangent;
 in vec2 in_uv;
 #ifdef TERRAIN
 in vec3 in_color;
+in vec4 in_weights;
+centroid out vec4 v_ground_weights;
 #endif
 centroid out vec3 v_world;
 centroid out vec3 v_normal;
@@ -50,6 +52,7 @@ void main() {
     v_uv = in_uv;
 #ifdef TERRAIN
     v_color = in_color;
+    v_ground_weights = in_weights;
 #else
     v_color = vec3(1.0);
 #endif
