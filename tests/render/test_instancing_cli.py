@@ -158,3 +158,18 @@ def test_cli_errors_exit_2_without_traceback(tmp_path):
         text=True,
     )
     assert r.returncode == 2 and "Traceback" not in r.stderr and "nope.hdr" in r.stderr
+
+
+def test_render_memory_estimate_refused_up_front(tmp_path, monkeypatch, capsys):
+    """A still whose estimated memory is over the limit is refused before any bake or GL
+    work: exit 2, one line naming the size and the limit's variable, no file written."""
+    from lumifolia.render.commands import frame_bytes
+
+    assert frame_bytes(1000, 1000, 4) == 1000 * 1000 * (4 * 21 + 104)
+    monkeypatch.setenv("LUMIFOLIA_MAX_MEMORY_MB", "64")
+    out = tmp_path / "big.png"
+    rc = main(["render", "--width", "4096", "--height", "4096", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1
+    assert "4096×4096" in err[0] and "LUMIFOLIA_MAX_MEMORY_MB" in err[0]
+    assert not out.exists()

@@ -48,11 +48,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-prt", action="store_true", help="unshadowed SH irradiance instead of PRT")
     p.add_argument("--no-translucency", action="store_true")
     p.add_argument("--no-normal-maps", action="store_true")
+    # On for stills (the product's look); RenderSettings keeps them off so the analytic
+    # cases (vacuum, uniform grey ground) stay exact for library callers and tests.
     p.add_argument(
-        "--aerial", action="store_true", help="aerial perspective from the scene's sun and sky"
+        "--no-aerial",
+        dest="aerial",
+        action="store_false",
+        help="no aerial perspective (single-scattering air from the scene's sun and sky)",
     )
     p.add_argument(
-        "--ground-detail", action="store_true", help="the terrain's ground material detail maps"
+        "--no-ground-detail",
+        dest="ground_detail",
+        action="store_false",
+        help="no ground-material detail maps on the terrain (mean albedo unchanged)",
     )
     p.add_argument(
         "--msaa", type=int, choices=[1, 2, 4, 8, 16], default=4, help="samples per pixel (1 = off)"
@@ -123,6 +131,12 @@ def bake_settings(args: argparse.Namespace, mode: str):
     return BakeSettings.draft(**changes) if quality == "draft" else BakeSettings(**changes)
 
 
+def frame_bytes(width: int, height: int, msaa: int) -> int:
+    """Upper estimate of a still's peak memory: per sample RGBA32F colour, depth and the level
+    id; per pixel the resolved target, its float32 read-back and the float64 tone-map copies."""
+    return int(width) * int(height) * (int(msaa) * (16 + 4 + 1) + 16 + 16 + 3 * 3 * 8)
+
+
 def run(args: argparse.Namespace) -> dict:
     from lumifolia.bake import bake
     from lumifolia.render.camera import auto_camera
@@ -136,9 +150,14 @@ def run(args: argparse.Namespace) -> dict:
         raise LumifoliaError(f"{out}: --out must end in .png or .exr")
     if args.width < 1 or args.height < 1 or args.width > 16384 or args.height > 16384:
         raise LumifoliaError(f"--width/--height must be 1..16384, got {args.width}×{args.height}")
-    from lumifolia.limits import check_limit
+    from lumifolia.limits import check_limit, check_memory
 
     check_limit("render_pixels", args.width * args.height, "lumifolia render", "--width/--height")
+    check_memory(
+        frame_bytes(args.width, args.height, args.msaa),
+        f"lumifolia render {args.width}×{args.height} at msaa {args.msaa}",
+        "--width/--height/--msaa",
+    )
     base = RenderSettings.draft if args.quality == "draft" else RenderSettings
     settings = base(
         mode=args.mode,
