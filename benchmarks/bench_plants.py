@@ -27,6 +27,7 @@ from lumifolia.plants import (
 )
 from lumifolia.plants.export import export_gltf
 from lumifolia.plants.procedural.species import build_builtin  # uncached, unlike build_species
+from lumifolia.plants.simplify import texture_space_error
 
 DATA = (Path(__file__).resolve().parents[1] / ".." / "shared" / "data").resolve()
 SPECIES = ["broadleaf", "conifer", "shrub", "grass"]
@@ -40,43 +41,6 @@ def timed(fn, repeats: int):
         out = fn()
         times.append(time.perf_counter() - t)
     return statistics.median(times), out
-
-
-_SAMPLES = np.array(
-    [[1 / 3, 1 / 3, 1 / 3], [2 / 3, 1 / 6, 1 / 6], [1 / 6, 2 / 3, 1 / 6], [1 / 6, 1 / 6, 2 / 3]]
-)
-
-
-def texture_space_error(orig, simp) -> np.ndarray:
-    """Distance from points on the simplified surface to where their UV lies on the original
-    (∞: no original triangle has that UV, i.e. smeared off the texture). As in
-    tests/plants/test_plants_simplify.py."""
-    ps = np.einsum("bk,fkc->fbc", _SAMPLES, simp.positions[simp.faces].astype(float))
-    us = np.einsum("bk,fkc->fbc", _SAMPLES, simp.uvs[simp.faces].astype(float))
-    ps, us = ps.reshape(-1, 3), us.reshape(-1, 2)
-    if len(ps) > 3000:  # a fixed subsample: the beech's 13.6k triangles × 27k samples is slow
-        pick = np.random.default_rng(0).choice(len(ps), 3000, replace=False)
-        ps, us = ps[pick], us[pick]
-    ou, op = orig.uvs[orig.faces].astype(float), orig.positions[orig.faces].astype(float)
-    a, v0, v1 = ou[:, 0], ou[:, 1] - ou[:, 0], ou[:, 2] - ou[:, 0]
-    den = v0[:, 0] * v1[:, 1] - v1[:, 0] * v0[:, 1]
-    good = np.abs(den) > 1e-14
-    den = np.where(good, den, 1.0)
-    err = np.full(len(us), np.inf)
-    for i in range(0, len(us), 200):
-        w = us[i : i + 200, None, :] - a[None]
-        l1 = (w[..., 0] * v1[None, :, 1] - v1[None, :, 0] * w[..., 1]) / den
-        l2 = (v0[None, :, 0] * w[..., 1] - w[..., 0] * v0[None, :, 1]) / den
-        l0 = 1 - l1 - l2
-        inside = good[None] & (l0 >= -1e-6) & (l1 >= -1e-6) & (l2 >= -1e-6)
-        P = (
-            l0[..., None] * op[None, :, 0]
-            + l1[..., None] * op[None, :, 1]
-            + l2[..., None] * op[None, :, 2]
-        )
-        d = np.where(inside, np.linalg.norm(P - ps[i : i + 200, None, :], axis=2), np.inf)
-        err[i : i + 200] = d.min(axis=1)
-    return err
 
 
 def bark_table(r: int) -> None:
@@ -103,7 +67,7 @@ def bark_table(r: int) -> None:
                     t, s = timed(lambda p=p, lv=level: mod.cluster_decimate(p, 0.5**lv), r)
                 finally:
                     mod.quadric_decimate = orig
-                e = texture_space_error(p, s) / ext
+                e = texture_space_error(p, s, max_samples=3000) / ext
                 fin = e[np.isfinite(e)]
                 cells.append(
                     f"{s.n_triangles} / {t:.3f} / {np.median(fin) * 100:.2f} % / "

@@ -274,6 +274,8 @@ def bench_one(pickled: Path, order: int, samples: int) -> dict:
 
     from lumifolia.transfer import run_transfer
 
+    # the parent wrote this file a moment ago in its own temporary folder (one model built by
+    # the current code, so old and new code trace the same geometry): never a user's file
     model = pickle.loads(pickled.read_bytes())
     warm = model.n_vertices * samples < 40_000_000
     out: dict = {"vertices": model.n_vertices, "triangles": model.n_triangles}

@@ -90,17 +90,22 @@ def finite_float(text: str) -> float:
     return _number(text)
 
 
-def float_in_range(lo: float | None = None, hi: float | None = None) -> Callable[[str], float]:
-    """argparse type: a finite float with lo ≤ value ≤ hi (either bound may be None)."""
+def _in_range(convert: Callable[[str], float], lo, hi, kind: str) -> Callable[[str], float]:
+    """argparse type: ``convert(text)`` with lo ≤ value ≤ hi (either bound may be None)."""
 
-    def parse(text: str) -> float:
-        value = _number(text)
+    def parse(text: str):
+        value = convert(text)
         if (lo is not None and value < lo) or (hi is not None and value > hi):
             raise argparse.ArgumentTypeError(f"{text} is outside {_range_text(lo, hi)}")
         return value
 
-    parse.__name__ = "number"
+    parse.__name__ = kind  # argparse names the type in its "invalid <kind> value" message
     return parse
+
+
+def float_in_range(lo: float | None = None, hi: float | None = None) -> Callable[[str], float]:
+    """argparse type: a finite float with lo ≤ value ≤ hi (either bound may be None)."""
+    return _in_range(_number, lo, hi, "number")
 
 
 def _range_text(lo: float | None, hi: float | None) -> str:
@@ -118,15 +123,7 @@ def _integer(text: str) -> int:
 
 def int_in_range(lo: int | None = None, hi: int | None = None) -> Callable[[str], int]:
     """argparse type: a whole number with lo ≤ value ≤ hi (either bound may be None)."""
-
-    def parse(text: str) -> int:
-        value = _integer(text)
-        if (lo is not None and value < lo) or (hi is not None and value > hi):
-            raise argparse.ArgumentTypeError(f"{text} is outside {_range_text(lo, hi)}")
-        return value
-
-    parse.__name__ = "integer"
-    return parse
+    return _in_range(_integer, lo, hi, "integer")
 
 
 def count(limit_name: str, lo: int = 1) -> Callable[[str], int]:

@@ -54,6 +54,8 @@ def _run(tmp: Path, fault: str, folder: Path, argv: list[str]) -> dict:
     else:
         _run.ns = False
         if fault == "full":
+            # CI runs as root, where unshare works: there this case must run, never skip
+            assert not os.environ.get("CI"), "CI has no mount namespace (unshare -m) for this"
             pytest.skip("a full file system needs a mount namespace (unshare -m, root)")
         folder.chmod(0o555)
         try:

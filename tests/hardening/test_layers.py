@@ -4,6 +4,7 @@ dependencies go through lumifolia.optional.require."""
 from __future__ import annotations
 
 import ast
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -48,9 +49,12 @@ def test_low_level_modules_import_nothing_above_them(name):
 
 
 def test_importing_sh_does_not_load_the_sky_package():
-    code = "import sys, lumifolia.sh; print(sorted(m for m in sys.modules if 'lumifolia' in m))"
+    code = (
+        "import json, sys, lumifolia.sh; "
+        "print(json.dumps(sorted(m for m in sys.modules if 'lumifolia' in m)))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    loaded = eval(out.stdout)  # a printed list of names
+    loaded = json.loads(out.stdout)
     assert "lumifolia.sky" not in loaded and "lumifolia.equirect" in loaded
 
 

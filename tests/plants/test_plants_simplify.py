@@ -7,6 +7,7 @@ import pytest
 
 from lumifolia.errors import LumifoliaError
 from lumifolia.plants import build_species, leaf_area, load_plant, simplify
+from lumifolia.plants.simplify import texture_space_error
 
 from .plant_checks import assert_well_formed
 
@@ -75,39 +76,6 @@ def test_opaque_leaf_area_of_a_half_cut_out_card():
 
 
 # --- quadric decimation keeps UV seams ------------------------------------------------------
-
-_SAMPLES = np.array(
-    [[1 / 3, 1 / 3, 1 / 3], [2 / 3, 1 / 6, 1 / 6], [1 / 6, 2 / 3, 1 / 6], [1 / 6, 1 / 6, 2 / 3]]
-)
-
-
-def texture_space_error(orig, simp) -> np.ndarray:
-    """For points on the simplified surface: the distance to where their (interpolated) UV lies
-    on the original surface, ∞ where no original triangle has that UV (a smear into the
-    atlas' gaps). A face that interpolates across a seam (u 0.98 → 0.02) lands far away."""
-    ps = np.einsum("bk,fkc->fbc", _SAMPLES, simp.positions[simp.faces].astype(float))
-    us = np.einsum("bk,fkc->fbc", _SAMPLES, simp.uvs[simp.faces].astype(float))
-    ps, us = ps.reshape(-1, 3), us.reshape(-1, 2)
-    ou, op = orig.uvs[orig.faces].astype(float), orig.positions[orig.faces].astype(float)
-    a, v0, v1 = ou[:, 0], ou[:, 1] - ou[:, 0], ou[:, 2] - ou[:, 0]
-    den = v0[:, 0] * v1[:, 1] - v1[:, 0] * v0[:, 1]
-    good = np.abs(den) > 1e-14
-    den = np.where(good, den, 1.0)
-    err = np.full(len(us), np.inf)
-    for i in range(0, len(us), 400):
-        w = us[i : i + 400, None, :] - a[None]
-        l1 = (w[..., 0] * v1[None, :, 1] - v1[None, :, 0] * w[..., 1]) / den
-        l2 = (v0[None, :, 0] * w[..., 1] - w[..., 0] * v0[None, :, 1]) / den
-        l0 = 1 - l1 - l2
-        inside = good[None] & (l0 >= -1e-6) & (l1 >= -1e-6) & (l2 >= -1e-6)
-        P = (
-            l0[..., None] * op[None, :, 0]
-            + l1[..., None] * op[None, :, 1]
-            + l2[..., None] * op[None, :, 2]
-        )
-        d = np.where(inside, np.linalg.norm(P - ps[i : i + 400, None, :], axis=2), np.inf)
-        err[i : i + 400] = d.min(axis=1)
-    return err
 
 
 def _seamed_tube(sides=24, rings=30, radius=0.2, length=3.0):

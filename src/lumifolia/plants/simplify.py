@@ -312,3 +312,44 @@ def cluster_decimate(p: MeshPart, keep_frac: float) -> MeshPart:
         source=f"simplify({p.material.name})",
         drop_degenerate=False,
     )
+
+
+# barycentric sample points per face: the centre and three points towards the corners
+_ERROR_SAMPLES = np.array(
+    [[1 / 3, 1 / 3, 1 / 3], [2 / 3, 1 / 6, 1 / 6], [1 / 6, 2 / 3, 1 / 6], [1 / 6, 1 / 6, 2 / 3]]
+)
+
+
+def texture_space_error(orig, simp, max_samples: int | None = None) -> np.ndarray:
+    """How far a simplified part's UVs smear: for points on the simplified surface, the
+    distance to where their (interpolated) UV lies on the original surface, ∞ where no
+    original triangle has that UV (a smear into the atlas' gaps). A face that interpolates
+    across a seam (u 0.98 → 0.02) lands far away. ``max_samples``: a fixed subsample (seed 0)
+    for big parts. Used by the simplification tests and benchmark."""
+    ps = np.einsum("bk,fkc->fbc", _ERROR_SAMPLES, simp.positions[simp.faces].astype(float))
+    us = np.einsum("bk,fkc->fbc", _ERROR_SAMPLES, simp.uvs[simp.faces].astype(float))
+    ps, us = ps.reshape(-1, 3), us.reshape(-1, 2)
+    if max_samples is not None and len(ps) > max_samples:
+        pick = np.random.default_rng(0).choice(len(ps), max_samples, replace=False)
+        ps, us = ps[pick], us[pick]
+    ou, op = orig.uvs[orig.faces].astype(float), orig.positions[orig.faces].astype(float)
+    a, v0, v1 = ou[:, 0], ou[:, 1] - ou[:, 0], ou[:, 2] - ou[:, 0]
+    den = v0[:, 0] * v1[:, 1] - v1[:, 0] * v0[:, 1]
+    good = np.abs(den) > 1e-14
+    den = np.where(good, den, 1.0)
+    err = np.full(len(us), np.inf)
+    step = 256  # sample rows per block: bounds the (step × faces) temporaries
+    for i in range(0, len(us), step):
+        w = us[i : i + step, None, :] - a[None]
+        l1 = (w[..., 0] * v1[None, :, 1] - v1[None, :, 0] * w[..., 1]) / den
+        l2 = (v0[None, :, 0] * w[..., 1] - w[..., 0] * v0[None, :, 1]) / den
+        l0 = 1 - l1 - l2
+        inside = good[None] & (l0 >= -1e-6) & (l1 >= -1e-6) & (l2 >= -1e-6)
+        P = (
+            l0[..., None] * op[None, :, 0]
+            + l1[..., None] * op[None, :, 1]
+            + l2[..., None] * op[None, :, 2]
+        )
+        d = np.where(inside, np.linalg.norm(P - ps[i : i + step, None, :], axis=2), np.inf)
+        err[i : i + step] = d.min(axis=1)
+    return err
