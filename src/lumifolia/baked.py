@@ -79,6 +79,8 @@ class BakedScene:
         their bounce); None = every instance sees the open sky (``scene.sky.sh``).
     terrain_transfer: (V, n²) float32 sky-visibility transfer of the terrain's vertices,
         or None.
+    relight: what ``lumifolia.bake.relight.relight`` needs to relight env_sh under another
+        sky without a re-bake (the lighting part's linear operator), or None.
     timings: seconds per bake part (for reports), cache_hits: which parts came from cache.
     report: further numbers for reports (cache files per part, clustering statistics);
         nothing the renderer needs.
@@ -89,6 +91,7 @@ class BakedScene:
     species: dict[str, BakedSpecies]
     env_sh: dict[str, np.ndarray] | None = None
     terrain_transfer: np.ndarray | None = None
+    relight: object | None = None
     timings: dict[str, float] = field(default_factory=dict)
     cache_hits: dict[str, bool] = field(default_factory=dict)
     report: dict = field(default_factory=dict)

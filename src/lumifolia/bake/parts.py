@@ -4,6 +4,7 @@ thing and say whether it came from the cache. See :mod:`lumifolia.bake.run` for 
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -65,15 +66,35 @@ def bake_terrain(
     return np.asarray(tv, np.float32), cached, path
 
 
+@dataclass
+class LightingPart:
+    """What the lighting part hands the bake.
+
+    env_sh: interpolated local environments per species; stats: the clustering's numbers;
+    cached: whether it came from the cache; files: its cache files; relight: data to relight
+    the environments under another sky without a re-bake (``lumifolia.bake.relight``), or
+    None when the bake did not keep it.
+    """
+
+    env_sh: dict[str, np.ndarray]
+    stats: dict
+    cached: bool
+    files: list[Path]
+    relight: object | None = None
+    extra: dict = field(default_factory=dict)
+
+
 def bake_lighting(
     scene: Scene, settings: BakeSettings, cache_dir: Path, progress: bool
-) -> tuple[dict[str, np.ndarray], dict, bool, list[Path]]:
+) -> LightingPart:
     """Interpolated local environments per species, the clustering's numbers, whether from
     the cache, the cache files."""
     env, stats, cached, files = scene_lighting(
         scene, settings.sh_order, n_dirs=ENV_DIRECTIONS, cache_dir=cache_dir, progress=progress
     )
-    return {k: np.asarray(v, np.float32) for k, v in env.items()}, stats, cached, files
+    return LightingPart(
+        {k: np.asarray(v, np.float32) for k, v in env.items()}, stats, cached, files
+    )
 
 
 def bake_impostor_part(

@@ -154,14 +154,15 @@ def bake(
         bar.update(1)
 
     env_sh = None
+    relight_data = None
     lighting_stats: dict = {}
     if "lighting" in plan:
         bar.set_postfix_str("lighting")
         t = time.perf_counter()
-        env_sh, lighting_stats, hits["lighting"], env_files = bake_lighting(
-            scene, settings, root / "envlight", progress
-        )
-        files["lighting"], files["local_environments"] = env_files
+        lighting = bake_lighting(scene, settings, root / "envlight", progress)
+        env_sh, lighting_stats, hits["lighting"] = lighting.env_sh, lighting.stats, lighting.cached
+        relight_data = lighting.relight
+        files["lighting"], files["local_environments"] = lighting.files[:2]
         timings["lighting"] = time.perf_counter() - t
         bar.update(1)
 
@@ -188,6 +189,7 @@ def bake(
         species=species,
         env_sh=env_sh,
         terrain_transfer=terrain,
+        relight=relight_data,
         timings=timings,
         cache_hits=hits,
         report={"files": {k: str(v) for k, v in files.items()}, "lighting": lighting_stats},
