@@ -47,6 +47,7 @@ COMMAND_MODULES = [
     "lumifolia.lod.commands",
     "lumifolia.scene.commands",
     "lumifolia.viewer.commands",
+    "lumifolia.daylight.commands",
     "lumifolia.reference.commands",
 ]
 
