@@ -65,6 +65,8 @@ class RenderSettings:
     lod_colors: bool = False
     aerial: bool = False
     ground_detail: bool = False
+    glossy_indirect: bool = True  # full: Schlick's top layer reflects the SH sky (issue 13.3)
+    crown_volume: bool = True  # full: per-species occlusion volume on the PRT (issue 13.1)
 
     @classmethod
     def draft(cls, **changes) -> RenderSettings:
