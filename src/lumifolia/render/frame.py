@@ -24,6 +24,7 @@ from lumifolia.render.cascades import Cascade, fit_cascades
 from lumifolia.render.context import check_gl_error, shared_context
 from lumifolia.render.environment import ambient_irradiance
 from lumifolia.render.forward_pass import ForwardPass, FrameLights, Programs
+from lumifolia.render.ground_cover_pass import GroundPass
 from lumifolia.render.scene_gpu import SceneGPU
 from lumifolia.render.settings import RenderSettings
 from lumifolia.render.shadow_pass import DepthDrawer, ShadowPass
@@ -58,6 +59,7 @@ class FrameRenderer:
         self.programs = Programs(self.ctx)
         self.depth = DepthDrawer(self.ctx, self.programs)
         self.forward = ForwardPass(self.ctx, self.programs)
+        self.ground = GroundPass(self.ctx, self.programs, self.forward)  # skirt, horizon
         self.sky = SkyPass(self.ctx)
         self.tonemap = TonemapPass(self.ctx)
         self.white = self.ctx.texture((1, 1), 4, np.ones(4, np.float32).tobytes(), dtype="f4")
@@ -201,9 +203,12 @@ class FrameRenderer:
         target.begin()
         tris = self.forward.render(gpu, plan.camera, lights, cascades, atlas, settings, self.white)
         check_gl_error(self.ctx, "the forward pass")
+        tris += self.ground.render(gpu, lights, cascades, atlas, settings, self.white)
+        check_gl_error(self.ctx, "the ground pass")
         if settings.sky:
             target.colour_only(True)
-            self.sky.render(gpu.sky, view_proj, camera.eye, sun if lit else None)
+            horizon = self.ground.horizon_uniforms(gpu, lights, settings)
+            self.sky.render(gpu.sky, view_proj, camera.eye, sun if lit else None, horizon)
             target.colour_only(False)
             check_gl_error(self.ctx, "the sky pass")
         self._stats(tris, plan, cascades, casters, t0)
@@ -261,6 +266,7 @@ class FrameRenderer:
             if o is not None:
                 o.release()
         self._gpu = self._target = self._shadow = None
+        self.ground.release()
         self.forward.release()
 
 

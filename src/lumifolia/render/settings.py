@@ -65,6 +65,7 @@ class RenderSettings:
     lod_colors: bool = False
     aerial: bool = False
     ground_detail: bool = False
+    skirt: bool = False  # ground to the horizon: far skirt + horizon plane (ground_cover_pass)
     glossy_indirect: bool = True  # full: Schlick's top layer reflects the SH sky (issue 13.3)
     crown_volume: bool = True  # full: per-species occlusion volume on the PRT (issue 13.1)
 

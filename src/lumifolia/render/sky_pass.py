@@ -1,4 +1,6 @@
-"""Sky pass: the residual HDR sky behind the scene, with the sun disk added back."""
+"""Sky pass: the residual HDR sky behind the scene, with the sun disk added back, and below
+the horizon the horizon plane (``horizon``: uniforms from
+:meth:`lumifolia.render.ground_cover_pass.GroundPass.horizon_uniforms`)."""
 
 from __future__ import annotations
 
@@ -21,8 +23,14 @@ class SkyPass:
         self.vao = ctx.vertex_array(self.prog, [])
 
     def render(
-        self, sky: SkyTexture, view_proj: np.ndarray, eye: np.ndarray, sun: Sun | None
+        self,
+        sky: SkyTexture,
+        view_proj: np.ndarray,
+        eye: np.ndarray,
+        sun: Sun | None,
+        horizon: dict | None = None,
     ) -> None:
+        """``horizon``: ``u_horizon_*`` / ``u_aerial.*`` values, or None (the sky only)."""
         ctx = self.ctx
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "<="
@@ -38,5 +46,9 @@ class SkyPass:
         else:
             set_uniform(self.prog, "u_sun_radiance", (0.0, 0.0, 0.0))
             set_uniform(self.prog, "u_sun_cos_radius", 2.0)
+        set_uniform(self.prog, "u_horizon", horizon is not None)
+        set_uniform(self.prog, "u_use_aerial", False)
+        for k, v in (horizon or {}).items():
+            set_uniform(self.prog, k, v)
         self.vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.depth_func = "<"

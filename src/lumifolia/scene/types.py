@@ -67,6 +67,9 @@ class Terrain:
     color_texture: np.ndarray | None = None  # (H, W, 3) float32 linear
     geo: GeoRef | None = None  # set for a georeferenced DEM
     meta: dict = field(default_factory=dict)  # e.g. what the colour/land-cover drape did
+    # (V, 4) ground-material class weights (grass, soil, rock, forest floor) per vertex, from
+    # the scene's land-cover raster; None = the renderer derives them from slope
+    ground_weights: np.ndarray | None = None
 
     def height_at(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
         """Bilinear height at world (x, z); NaN outside the grid."""

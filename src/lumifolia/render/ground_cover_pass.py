@@ -1,0 +1,166 @@
+"""The ground beyond the bake: the far skirt and the horizon plane (issue 14 item 5).
+
+Drawn after the forward pass, before the sky: the skirt (:func:`lumifolia.ground.skirt.
+build_skirt`) through the forward pass's own TERRAIN program (ground material, sun,
+shadows, open-sky PRT, aerial perspective: the same shading as the terrain), and the
+horizon plane's uniforms for the sky pass. Neither is in the bake: the plants' local
+environments and the terrain's transfer are what the bake computed.
+
+Also holds the adapter that gives the terrain's GPU vertices the land-cover class weights
+(``Terrain.ground_weights``) — render/resources.py builds them from slope only.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import moderngl
+import numpy as np
+
+from lumifolia.errors import LumifoliaError
+from lumifolia.ground.skirt import Skirt, build_skirt
+from lumifolia.render.cascades import Cascade
+from lumifolia.render.forward_pass import FrameLights, Programs, draw_terrain
+from lumifolia.render.resources import TerrainGPU
+from lumifolia.render.scene_gpu import SceneGPU
+from lumifolia.render.settings import RenderSettings
+from lumifolia.render.shader_units import UNIT_SHADOW
+from lumifolia.render.shaderlib import set_uniform
+
+# TerrainGPU's interleaved vertex: position 3, normal 3, tangent 4, uv 2, albedo 3, weights 4
+_TERRAIN_FLOATS = 19
+_WEIGHTS_AT = 15
+
+
+def set_terrain_weights(tg: TerrainGPU, weights: np.ndarray) -> None:
+    """Replace the class weights of a TerrainGPU's vertex buffer (the last four floats of
+    each vertex): TerrainGPU computes them from slope; the skirt and land cover have theirs."""
+    w = np.asarray(weights, np.float32)
+    n = tg.vbo.size // (4 * _TERRAIN_FLOATS)
+    if w.shape != (n, 4) or tg.vbo.size != n * 4 * _TERRAIN_FLOATS:
+        raise LumifoliaError(
+            f"terrain vertex buffer of {tg.vbo.size} bytes does not hold {w.shape[0]} vertices "
+            f"of {_TERRAIN_FLOATS} floats (render/resources.py TerrainGPU changed its layout)"
+        )
+    data = np.frombuffer(tg.vbo.read(), np.float32).reshape(n, _TERRAIN_FLOATS).copy()
+    data[:, _WEIGHTS_AT:] = w
+    tg.vbo.write(data.tobytes())
+
+
+class GroundPass:
+    """Skirt + horizon plane for one SceneGPU (rebuilt when the scene changes)."""
+
+    def __init__(self, ctx: moderngl.Context, programs: Programs, forward):
+        self.ctx = ctx
+        self.programs = programs
+        self.forward = forward  # the ForwardPass: its frame uniforms and aerial values
+        self._gpu: SceneGPU | None = None
+        self._skirt: Skirt | None = None
+        self._skirt_gpu: TerrainGPU | None = None
+
+    def prepare(self, gpu: SceneGPU) -> None:
+        if self._gpu is gpu:
+            return
+        self.release()
+        self._gpu = gpu
+        terrain = gpu.baked.scene.terrain
+        if terrain is None or gpu.terrain is None:
+            return
+        if getattr(terrain, "ground_weights", None) is not None:
+            set_terrain_weights(gpu.terrain, terrain.ground_weights)
+        self._skirt = build_skirt(terrain)
+        self._skirt_gpu = TerrainGPU(self.ctx, self._skirt.terrain, None, gpu.terrain.order)
+        set_terrain_weights(self._skirt_gpu, self._skirt.weights)
+
+    @property
+    def skirt(self) -> Skirt | None:
+        return self._skirt
+
+    def render(
+        self,
+        gpu: SceneGPU,
+        lights: FrameLights,
+        cascades: list[Cascade],
+        atlas: moderngl.Texture | None,
+        settings: RenderSettings,
+        white: moderngl.Texture,
+    ) -> int:
+        """Draw the skirt into the bound HDR target; returns the triangles drawn."""
+        if not settings.skirt or settings.mode == "depth":
+            return 0
+        self.prepare(gpu)
+        if self._skirt_gpu is None:
+            return 0
+        ctx = self.ctx
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.depth_func = "<"
+        atlas_size = atlas.size[0] if atlas is not None else 1
+        if atlas is not None:
+            atlas.use(UNIT_SHADOW)
+        aerial = self.forward.aerial_values(gpu.baked.scene) if settings.aerial else None
+
+        def setup(prog):
+            self.forward._frame_uniforms(prog, lights, cascades, atlas_size, settings)
+            set_uniform(prog, "u_use_aerial", aerial is not None)
+            for k, v in (aerial or {}).items():
+                set_uniform(prog, k, v)
+
+        # the skirt through the terrain's own draw: its env (open sky) and identity instance
+        view = SimpleNamespace(
+            terrain=self._skirt_gpu, terrain_env=gpu.terrain_env, terrain_stream=gpu.terrain_stream
+        )
+        ground = self.forward.ground() if settings.ground_detail else None
+        return draw_terrain(
+            ctx,
+            self.programs,
+            view,
+            white,
+            depth_only=False,
+            prt=settings.prt,
+            setup=setup,
+            ground=ground,
+        )
+
+    def horizon_uniforms(
+        self, gpu: SceneGPU, lights: FrameLights, settings: RenderSettings
+    ) -> dict | None:
+        """The sky pass's horizon-plane values (None: no plane — skirt off or no terrain)."""
+        if not settings.skirt or settings.mode == "depth":
+            return None
+        self.prepare(gpu)
+        if self._skirt is None:
+            return None
+        plane = self._skirt.horizon
+        sun_e = np.asarray(lights.sun_irradiance, np.float64) * max(float(lights.sun_dir[1]), 0.0)
+        if settings.mode == "full":
+            sky_e = _open_sky_irradiance(gpu)
+        else:
+            sky_e = np.asarray(lights.ambient_irradiance, np.float64)
+        radiance = np.asarray(plane.albedo) / np.pi * (sun_e + sky_e)
+        # below the eye: seen from a valley the plane would lie above the eye and vanish
+        y = min(plane.height, float(lights.eye[1]) - 1.0)
+        out = {
+            "u_horizon_y": y,
+            "u_horizon_radiance": tuple(float(c) for c in radiance),
+            "u_use_aerial": bool(settings.aerial),
+        }
+        if settings.aerial:
+            out.update(self.forward.aerial_values(gpu.baked.scene))
+        return out
+
+    def release(self) -> None:
+        if self._skirt_gpu is not None:
+            self._skirt_gpu.release()
+        self._skirt_gpu = None
+        self._skirt = None
+        self._gpu = None
+
+
+def _open_sky_irradiance(gpu: SceneGPU) -> np.ndarray:
+    """Residual-sky irradiance of an open horizontal plane at the terrain's SH order (what
+    the skirt's unshadowed PRT gives its flat outer rings)."""
+    from lumifolia import sh
+
+    order = gpu.terrain.order if gpu.terrain is not None else gpu.order
+    c = np.asarray(gpu.baked.scene.sky.sh, np.float64)[: order * order]
+    return sh.irradiance(c, np.array([[0.0, 1.0, 0.0]]))[0]
