@@ -63,6 +63,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="no ground-material detail maps on the terrain (mean albedo unchanged)",
     )
     p.add_argument(
+        "--no-skirt",
+        dest="skirt",
+        action="store_false",
+        help="the ground ends at the terrain's edge (no far skirt, no horizon plane)",
+    )
+    p.add_argument(
         "--msaa", type=int, choices=[1, 2, 4, 8, 16], default=4, help="samples per pixel (1 = off)"
     )
     p.add_argument(
@@ -167,6 +173,7 @@ def run(args: argparse.Namespace) -> dict:
         normal_maps=not args.no_normal_maps,
         aerial=args.aerial,
         ground_detail=args.ground_detail,
+        skirt=args.skirt,
         msaa=args.msaa,
         ev=args.ev,
     ).validated()
