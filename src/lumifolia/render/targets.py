@@ -6,9 +6,28 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
+from lumifolia.errors import LumifoliaError
 from lumifolia.render.context import park
 
 LEVEL_CODES = np.array([0, 1, 2, 254, 255], np.int32)  # levels, terrain, sky/background
+
+
+def check_target_size(ctx: moderngl.Context, width: int, height: int) -> None:
+    """Refuse a frame the GL cannot hold, before allocating: GL's own error for an oversized
+    texture is a bare INVALID_VALUE at a later call."""
+    info = ctx.info
+    cap = min(
+        int(info.get("GL_MAX_TEXTURE_SIZE", 1 << 14)),
+        int(info.get("GL_MAX_RENDERBUFFER_SIZE", 1 << 14)),
+    )
+    viewport = info.get("GL_MAX_VIEWPORT_DIMS", (cap, cap))
+    cap_w, cap_h = min(cap, int(viewport[0])), min(cap, int(viewport[1]))
+    if not (1 <= width <= cap_w and 1 <= height <= cap_h):
+        raise LumifoliaError(
+            f"frame size {width}×{height} is outside what this OpenGL driver can render "
+            f"(1…{cap_w} × 1…{cap_h}, GL_MAX_TEXTURE_SIZE / GL_MAX_VIEWPORT_DIMS); "
+            "render a smaller frame"
+        )
 
 
 class HdrTarget:
@@ -23,6 +42,7 @@ class HdrTarget:
 
     def __init__(self, ctx: moderngl.Context, width: int, height: int, samples: int = 1):
         self.ctx = ctx
+        check_target_size(ctx, width, height)
         self.size = (width, height)
         self.samples = min(samples, max(ctx.max_samples, 1)) if samples > 1 else 1
         self.resolved = ctx.texture((width, height), 4, dtype="f4")
