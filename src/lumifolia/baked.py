@@ -20,6 +20,7 @@ from lumifolia.scene.types import Scene
 from lumifolia.transfer.types import Transfer
 
 if TYPE_CHECKING:  # the atlas data type lives with the LOD policy (numpy only)
+    from lumifolia.envlight.relight import RelightData
     from lumifolia.lod.impostor import ImpostorAtlas
 
 Quality = Literal["draft", "final"]
@@ -36,6 +37,11 @@ class BakeSettings:
     terrain_prt: the terrain's per-vertex sky-visibility transfer.
     lod: bake the level chain (simplified meshes with their own transfer, impostors).
     impostor_grid / impostor_px: views per side of the hemi-octahedral grid, pixels a view.
+    relight: keep the lighting part's relighting operator (``BakedScene.relight``), so
+        ``lumifolia.bake.relight.relight`` puts the bake under another sky or hour in well
+        under a second instead of a lighting run (docs/relight.md: what it costs the bake).
+    relight_members: instances per cluster that represent it in the operator's ray pass
+        (a cluster of at most this many is exact; docs/relight.md measures the error).
     """
 
     sh_order: int = 5
@@ -46,6 +52,8 @@ class BakeSettings:
     lod: bool = True
     impostor_grid: int = 8
     impostor_px: int = 128
+    relight: bool = True
+    relight_members: int = 4
 
     @classmethod
     def draft(cls, **changes) -> BakeSettings:
@@ -80,7 +88,8 @@ class BakedScene:
     terrain_transfer: (V, n²) float32 sky-visibility transfer of the terrain's vertices,
         or None.
     relight: what ``lumifolia.bake.relight.relight`` needs to relight env_sh under another
-        sky without a re-bake (the lighting part's linear operator), or None.
+        sky without a re-bake (``envlight.relight.RelightData``: the lighting part's linear
+        operator per cluster and the interpolation weights), or None.
     timings: seconds per bake part (for reports), cache_hits: which parts came from cache.
     report: further numbers for reports (cache files per part, clustering statistics);
         nothing the renderer needs.
@@ -91,7 +100,7 @@ class BakedScene:
     species: dict[str, BakedSpecies]
     env_sh: dict[str, np.ndarray] | None = None
     terrain_transfer: np.ndarray | None = None
-    relight: object | None = None
+    relight: RelightData | None = None
     timings: dict[str, float] = field(default_factory=dict)
     cache_hits: dict[str, bool] = field(default_factory=dict)
     report: dict = field(default_factory=dict)

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from lumifolia.baked import BakeSettings
-from lumifolia.envlight.prepare import compute_terrain_transfer, scene_lighting
+from lumifolia.envlight.prepare import compute_terrain_transfer, scene_lighting_part
+from lumifolia.envlight.relight import RelightData
 from lumifolia.lod.levels import mesh_levels
 from lumifolia.plants.model import PlantModel
 from lumifolia.scene.types import Scene
@@ -72,15 +73,16 @@ class LightingPart:
 
     env_sh: interpolated local environments per species; stats: the clustering's numbers;
     cached: whether it came from the cache; files: its cache files; relight: data to relight
-    the environments under another sky without a re-bake (``lumifolia.bake.relight``), or
-    None when the bake did not keep it.
+    the environments under another sky without a re-bake (``lumifolia.bake.relight``;
+    ``envlight.relight.RelightData``), or None when the bake did not keep it
+    (``BakeSettings.relight`` off).
     """
 
     env_sh: dict[str, np.ndarray]
     stats: dict
     cached: bool
     files: list[Path]
-    relight: object | None = None
+    relight: RelightData | None = None
     extra: dict = field(default_factory=dict)
 
 
@@ -88,12 +90,25 @@ def bake_lighting(
     scene: Scene, settings: BakeSettings, cache_dir: Path, progress: bool
 ) -> LightingPart:
     """Interpolated local environments per species, the clustering's numbers, whether from
-    the cache, the cache files."""
-    env, stats, cached, files = scene_lighting(
-        scene, settings.sh_order, n_dirs=ENV_DIRECTIONS, cache_dir=cache_dir, progress=progress
+    the cache, the cache files, and (``settings.relight``) the relighting operator."""
+    r = scene_lighting_part(
+        scene,
+        settings.sh_order,
+        n_dirs=ENV_DIRECTIONS,
+        cache_dir=cache_dir,
+        progress=progress,
+        relight=settings.relight,
+        relight_members=settings.relight_members,
     )
+    stats = dict(r.stats)
+    if r.relight is not None:
+        stats["relight"] = dict(r.relight.stats)
     return LightingPart(
-        {k: np.asarray(v, np.float32) for k, v in env.items()}, stats, cached, files
+        {k: np.asarray(v, np.float32) for k, v in r.env_sh.items()},
+        stats,
+        r.cached,
+        r.files,
+        relight=r.relight,
     )
 
 

@@ -10,6 +10,7 @@ species geometry and proxy optics, settings), written atomically. Every read goe
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,13 +21,17 @@ from lumifolia.cache import Hasher, atomic_save_npz, default_cache_dir, load_npz
 from lumifolia.envlight.cluster import Clustering, cluster_environments
 from lumifolia.envlight.geometry import OcclusionScene
 from lumifolia.envlight.ground import terrain_transfer_with
-from lumifolia.envlight.interpolate import interpolate_environments
+from lumifolia.envlight.interpolate import interpolate_environments, interpolation_weights
 from lumifolia.envlight.local import local_environments_flat, split_by_species
 from lumifolia.envlight.metrics import irradiance_features, irradiance_rel_error, sh_rel_error
+from lumifolia.envlight.operator import DEFAULT_MEMBERS, GRID_COLUMNS, cluster_operator_pass
 from lumifolia.envlight.proxies import CrownProxy, build_proxy
+from lumifolia.envlight.relight import RelightData
+from lumifolia.envlight.sundirs import SunDirections
 from lumifolia.scene.types import Scene
 
 VERSION = "envlight-1"
+RELIGHT_VERSION = "relight-1"
 # Bump when terrain_transfer's algorithm changes, so cached transfers are recomputed
 # (2: averaged over each vertex's triangles instead of point-sampled at the vertex).
 TERRAIN_VERSION = 2
@@ -54,10 +59,15 @@ def choose_mode(scene: Scene, mode: str = "auto") -> str:
     return "full" if tris <= FULL_GEOMETRY_LIMIT else "proxy"
 
 
-def scene_hash(scene: Scene, proxies: dict[str, CrownProxy], settings: dict) -> str:
+def scene_hash(
+    scene: Scene, proxies: dict[str, CrownProxy], settings: dict, sky: bool = True
+) -> str:
+    """Content hash of what the lighting depends on; ``sky=False`` leaves the sky out (the
+    relighting operator's geometry part: any sky uses it)."""
     h = Hasher().add_json({"version": VERSION, **settings})
-    h.add_array(np.asarray(scene.sky.sh, np.float32))
-    sun = scene.sky.sun
+    if sky:
+        h.add_array(np.asarray(scene.sky.sh, np.float32))
+    sun = scene.sky.sun if sky else None
     if sun is not None:
         h.add_array(np.asarray(sun.direction, np.float64)).add_array(
             np.asarray(sun.irradiance, np.float64)
@@ -146,8 +156,12 @@ def compute_local_environments(
     cache_dir: Path | None = None,
     progress: bool = True,
     use_cache: bool = True,
+    shared: dict | None = None,
 ) -> tuple[np.ndarray, float, bool, str]:
-    """Per-instance world-frame environments (N, n², 3), seconds, whether from the cache, mode."""
+    """Per-instance world-frame environments (N, n², 3), seconds, whether from the cache, mode.
+
+    ``shared``: a dict that receives the OcclusionScene built here (``"occ"``), so the
+    relighting operator's pass does not build the same BVH again."""
     t0 = time.perf_counter()
     mode = choose_mode(scene, mode)
     proxies = scene_proxies(scene)
@@ -155,13 +169,23 @@ def compute_local_environments(
     data = load_npz_or_heal(path, "local-environment cache") if use_cache else None
     if data is not None and _valid(data, key, ("env", "seconds"), path):
         return data["env"], float(data["seconds"]), True, mode
+    occ = _occlusion(scene, proxies, mode, shared)
     env = local_environments_flat(
-        scene, proxies, order, n_dirs, mode, multi_point, progress=progress
+        scene, proxies, order, n_dirs, mode, multi_point, progress=progress, occ=occ
     )
     seconds = time.perf_counter() - t0
     if use_cache:
         atomic_save_npz(path, env=env, hash=np.array(key), seconds=np.array(seconds))
     return env, seconds, False, mode
+
+
+def _occlusion(scene: Scene, proxies, mode: str, shared: dict | None) -> OcclusionScene:
+    if shared is not None and shared.get("occ") is not None and shared["occ"].mode == mode:
+        return shared["occ"]
+    occ = OcclusionScene(scene, proxies, mode)
+    if shared is not None:
+        shared["occ"] = occ
+    return occ
 
 
 def local_environments(scene: Scene, order: int = 5, **kwargs) -> dict[str, np.ndarray]:
@@ -201,13 +225,21 @@ def prepare_scene_lighting(
     use_cache: bool = True,
     feature_weight: float = DEFAULT_FEATURE_WEIGHT,
     high_band_factor: float | None = DEFAULT_HIGH_BAND_FACTOR,
+    shared: dict | None = None,
 ) -> LightingResult:
     """Interpolated local environments with statistics (``.env_sh`` per species name).
 
     The Scene is not changed: the bake puts ``.env_sh`` into ``BakedScene.env_sh``.
     """
     env, secs_env, cached, mode = compute_local_environments(
-        scene, order, n_dirs, mode, cache_dir=cache_dir, progress=progress, use_cache=use_cache
+        scene,
+        order,
+        n_dirs,
+        mode,
+        cache_dir=cache_dir,
+        progress=progress,
+        use_cache=use_cache,
+        shared=shared,
     )
     pos = instance_positions(scene)
     t0 = time.perf_counter()
@@ -247,6 +279,18 @@ def prepare_scene_lighting(
     )
 
 
+@dataclass
+class LightingPart:
+    """:func:`scene_lighting_part`'s result: env_sh per species, the clustering's numbers,
+    whether it came from the cache, its cache files, and the relighting data (or None)."""
+
+    env_sh: dict[str, np.ndarray]
+    stats: dict
+    cached: bool
+    files: list[Path]
+    relight: RelightData | None = None
+
+
 def scene_lighting(
     scene: Scene,
     order: int = 5,
@@ -258,8 +302,32 @@ def scene_lighting(
     progress: bool = True,
     use_cache: bool = True,
 ) -> tuple[dict[str, np.ndarray], dict, bool, list[Path]]:
-    """The bake's lighting part: (env_sh per species, stats, whether it came from the cache,
-    the cache files it rests on).
+    """The bake's lighting part without the relighting data: (env_sh per species, stats,
+    whether it came from the cache, the cache files it rests on). See
+    :func:`scene_lighting_part`."""
+    r = scene_lighting_part(
+        scene, order, threshold, n_dirs, mode, k, cache_dir, progress, use_cache, relight=False
+    )
+    return r.env_sh, r.stats, r.cached, r.files
+
+
+def scene_lighting_part(
+    scene: Scene,
+    order: int = 5,
+    threshold: float = DEFAULT_THRESHOLD,
+    n_dirs: int = 128,
+    mode: str = "auto",
+    k: int = 8,
+    cache_dir: Path | None = None,
+    progress: bool = True,
+    use_cache: bool = True,
+    relight: bool = True,
+    relight_members: int = DEFAULT_MEMBERS,
+    sun_directions: SunDirections | None = None,
+    grid_columns: int = GRID_COLUMNS,
+) -> LightingPart:
+    """The bake's lighting part: interpolated environments, stats, cache state and files,
+    and (``relight``) the relighting operator (envlight/operator.py; its own cache file).
 
     :func:`prepare_scene_lighting` with its clustered, interpolated result cached too (the
     clustering is seconds on a few thousand plants), keyed by the local environments' inputs
@@ -279,13 +347,29 @@ def scene_lighting(
     }
     proxies = scene_proxies(scene)
     key = scene_hash(scene, proxies, settings)
-    path = Path(cache_dir or default_cache_dir() / "envlight") / f"lighting-{key[:32]}.npz"
+    root = Path(cache_dir or default_cache_dir() / "envlight")
+    path = root / f"lighting-{key[:32]}.npz"
     files = [path, _env_key_path(scene, proxies, order, n_dirs, mode, True, cache_dir)[1]]
+    rsettings = {
+        "members": relight_members,
+        "sun_directions": sun_directions or SunDirections(),
+        "grid_columns": grid_columns,
+    }
     data = load_npz_or_heal(path, "interpolated-lighting cache") if use_cache else None
     if data is not None and _valid(data, key, ("env", "stats"), path):
-        import json
-
-        return split_by_species(scene, data["env"]), json.loads(str(data["stats"])), True, files
+        env_sh = split_by_species(scene, data["env"])
+        stats = json.loads(str(data["stats"]))
+        if not relight:
+            return LightingPart(env_sh, stats, True, files)
+        if "relight_key" in data:
+            rkey = str(data["relight_key"])
+            rpath = root / f"relight-{rkey[:32]}.npz"
+            rd = _load_relight(rpath, rkey) if use_cache else None
+            if rd is not None:
+                return LightingPart(env_sh, stats, True, [*files, rpath], rd)
+        # no (or a damaged) operator for this entry: the clustering is recomputed below
+        # from the cached local environments, then the operator pass runs
+    shared: dict = {}
     r = prepare_scene_lighting(
         scene,
         order,
@@ -296,17 +380,146 @@ def scene_lighting(
         cache_dir=cache_dir,
         progress=progress,
         use_cache=use_cache,
+        shared=shared,
     )
+    rd, rpath, rkey = None, None, None
+    if relight:
+        rd, rcached, rpath, rkey = build_relight(
+            scene,
+            proxies,
+            r.clustering,
+            r.positions,
+            order,
+            n_dirs,
+            mode,
+            k,
+            root,
+            progress,
+            use_cache,
+            occ=shared.get("occ"),
+            **rsettings,
+        )
+        files.append(rpath)
     if use_cache:
-        import json
-
+        extra = {"relight_key": np.array(rkey)} if rkey is not None else {}
         atomic_save_npz(
             path,
             env=r.reconstructed.astype(np.float32),
             stats=np.array(json.dumps(r.stats, default=float)),
             hash=np.array(key),
+            **extra,
         )
-    return split_by_species(scene, r.reconstructed.astype(np.float32)), r.stats, False, files
+    env_sh = split_by_species(scene, r.reconstructed.astype(np.float32))
+    return LightingPart(env_sh, r.stats, False, files, rd)
+
+
+def _load_relight(path: Path, key: str) -> RelightData | None:
+    data = load_npz_or_heal(path, "relight-operator cache")
+    if data is None or not _valid(data, key, RelightData.FIELDS, path):
+        return None
+    try:
+        return RelightData.from_arrays(data)
+    except (KeyError, ValueError, TypeError):  # fields there but unreadable: damaged too
+        import logging
+
+        logging.getLogger("lumifolia.cache").warning(
+            "%s: damaged relight-operator cache entry: removed, recomputing", path
+        )
+        path.unlink(missing_ok=True)
+        return None
+
+
+def interpolation_tables(
+    clustering: Clustering, positions: np.ndarray, k: int = 8, chunk: int = 16384
+) -> tuple[np.ndarray, np.ndarray]:
+    """The bake's interpolation (as ``interpolate_environments`` does it, chunk by chunk):
+    cluster ids (N, k+1) int32 and convex weights (N, k+1) float32."""
+    n = len(positions)
+    kk = min(k, clustering.n_clusters) + 1 if clustering.n_clusters > 1 else 1
+    idx = np.zeros((n, kk), np.int32)
+    w = np.zeros((n, kk), np.float32)
+    for s in range(0, n, chunk):
+        e = min(s + chunk, n)
+        i, ww = interpolation_weights(clustering, positions[s:e], k, None, clustering.labels[s:e])
+        idx[s:e], w[s:e] = i, ww
+    return idx, w
+
+
+def build_relight(
+    scene: Scene,
+    proxies: dict[str, CrownProxy],
+    clustering: Clustering,
+    positions: np.ndarray,
+    order: int,
+    n_dirs: int,
+    mode: str,
+    k: int,
+    root: Path,
+    progress: bool = False,
+    use_cache: bool = True,
+    occ: OcclusionScene | None = None,
+    members: int = DEFAULT_MEMBERS,
+    sun_directions: SunDirections | None = None,
+    grid_columns: int = GRID_COLUMNS,
+) -> tuple[RelightData, bool, Path, str]:
+    """The relighting operator of a clustered bake: (data, whether from the cache, its file,
+    its key). The key holds the geometry, the settings and the clustering — not the sky, so
+    every sky a bake is relit to uses the same file."""
+    sd = sun_directions or SunDirections()
+    idx, w = interpolation_tables(clustering, positions, k)
+    rs = {
+        "version": RELIGHT_VERSION,
+        "order": order,
+        "n_dirs": n_dirs,
+        "mode": mode,
+        "k": k,
+        "members": members,
+        "elevations": list(sd.elevations),
+        "n_azimuth": sd.n_azimuth,
+        "grid_columns": grid_columns,
+    }
+    h = Hasher().add_json(scene_hash(scene, proxies, rs, sky=False))
+    h.add_array(np.asarray(clustering.labels, np.int64)).add_array(idx).add_array(w)
+    if clustering.high is not None:
+        h.add_array(np.asarray(clustering.high_of_cluster, np.int64))
+        h.add_json(clustering.low_order)
+    key = h.hexdigest()
+    path = Path(root) / f"relight-{key[:32]}.npz"
+    if use_cache:
+        rd = _load_relight(path, key)
+        if rd is not None:
+            return rd, True, path, key
+    occ = occ if occ is not None and occ.mode == mode else OcclusionScene(scene, proxies, mode)
+    op = cluster_operator_pass(
+        occ,
+        scene,
+        clustering,
+        order,
+        n_dirs,
+        members=members,
+        sun_directions=sd,
+        grid_columns=grid_columns,
+        progress=progress,
+    )
+    rd = RelightData(
+        order=order,
+        sun_directions=sd,
+        sky_lo=op["sky_lo"],
+        sun_lo=op["sun_lo"],
+        sky_hi=op["sky_hi"],
+        sun_hi=op["sun_hi"],
+        high_of_cluster=(
+            None if clustering.high is None else np.asarray(clustering.high_of_cluster, np.int32)
+        ),
+        index=idx,
+        weights=w,
+        species=tuple((ps.name, int(ps.count)) for ps in scene.species),
+        stats={**op["stats"], "clusters": clustering.n_clusters},
+    )
+    rd.stats["bytes"] = rd.nbytes()
+    if use_cache:
+        atomic_save_npz(path, **rd.to_arrays(), hash=np.array(key))
+    return rd, False, path, key
 
 
 def terrain_transfer(

@@ -1,5 +1,15 @@
-"""Relightable local environments (issue 17, groundwork): the linear operator from the sky
-to every cluster's environment.
+"""Relightable local environments (issue 17): the linear operator from the sky to every
+cluster's environment, and :class:`RelightData`, what the bake keeps of it.
+
+``RelightData`` (built by envlight/operator.py in one ray pass, cached by
+``prepare.scene_lighting_part``) holds per cluster the operator rows and the sun's bounce
+for the stored sun directions, plus the bake's interpolation weights per instance:
+relighting is the new sky's SH through one product per cluster, a blend of at most four
+stored sun directions, and one sparse product (N × C) to the instances.
+
+The rest of this module is the reference the tests check it against: ``instance_operator``
+builds the per-instance operator with n² + 1 full local-environment runs for the one sun
+direction of the scene (exact, slow, (N, n², n², 3) big).
 
 For fixed geometry and sun direction the local environment of an instance is linear in the
 residual sky's SH coefficients L (escaped rays carry the sky, the bounce off terrain and
@@ -27,6 +37,7 @@ so relit instance environments are the same convex blend of relit cluster maps.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -34,9 +45,10 @@ import numpy as np
 from lumifolia.envlight.cluster import Clustering
 from lumifolia.envlight.geometry import OcclusionScene
 from lumifolia.envlight.local import local_environments_flat
-from lumifolia.envlight.prepare import choose_mode, scene_proxies
+from lumifolia.envlight.sundirs import SunDirections
 from lumifolia.envlight.sungrid import SunGrid
 from lumifolia.scene.types import Scene
+from lumifolia.sky.types import SkyLight
 
 
 @dataclass
@@ -74,6 +86,8 @@ def instance_operator(
 ) -> EnvOperator:
     """Per-instance operator (scene order) for ``scene``'s geometry and sun direction."""
     from tqdm import tqdm
+
+    from lumifolia.envlight.prepare import choose_mode, scene_proxies  # prepare imports us
 
     mode = choose_mode(scene, mode)
     occ = OcclusionScene(scene, scene_proxies(scene), mode)
@@ -146,3 +160,143 @@ def relight_instances(
     bake's fixed interpolation (``index``, ``weights`` (N, k) of interpolation_weights)."""
     maps = cluster_op.apply(sky_sh, sun_irradiance)
     return np.einsum("pk,pkac->pac", weights, maps[index]).astype(np.float32)
+
+
+def _sky_input(sky_sh: np.ndarray, n_in: int) -> np.ndarray:
+    c = np.asarray(sky_sh, np.float64)
+    out = np.zeros((n_in, 3))
+    n = min(n_in, len(c))
+    out[:n] = c[:n, :3]
+    return out
+
+
+@dataclass
+class RelightData:
+    """What a bake keeps to relight its local environments under any sky (issue 17).
+
+    order: the environments' SH order (n² rows); inputs are the sky's first n_in =
+    max(n², 9) coefficients (the bounce needs bands l ≤ 2 even at order 2).
+    sky_lo (C, r, n_in, 3): rows < r of every fine cluster's map, as a linear map of the sky;
+    sun_lo (C, S, r, 3): those rows under a unit sun from each of ``sun_directions``;
+    sky_hi (H, n² − r, n_in, 3), sun_hi (H, S, n² − r, 3): the remaining rows per coarse
+    high-band cluster, cluster c using ``high_of_cluster[c]`` (None without the mixed-order
+    store, then r = n²);
+    index, weights (N, k): the bake's interpolation of instance environments from cluster
+    maps (scene instance order); species: (name, count) in scene order; stats: numbers
+    for the report.
+    """
+
+    order: int
+    sun_directions: SunDirections
+    sky_lo: np.ndarray
+    sun_lo: np.ndarray
+    sky_hi: np.ndarray | None
+    sun_hi: np.ndarray | None
+    high_of_cluster: np.ndarray | None
+    index: np.ndarray
+    weights: np.ndarray
+    species: tuple[tuple[str, int], ...]
+    stats: dict
+
+    @property
+    def n_clusters(self) -> int:
+        return int(len(self.sky_lo))
+
+    @property
+    def n_in(self) -> int:
+        return int(self.sky_lo.shape[2])
+
+    def nbytes(self) -> int:
+        arrs = (self.sky_lo, self.sun_lo, self.sky_hi, self.sun_hi, self.index, self.weights)
+        return int(sum(a.nbytes for a in arrs if a is not None))
+
+    def cluster_maps(self, sky_sh: np.ndarray, sun=None) -> np.ndarray:
+        """(C, n², 3) cluster maps under a sky's residual SH and its sun (``Sun`` or None)."""
+        L = _sky_input(sky_sh, self.n_in)
+        maps = np.einsum("crjk,jk->crk", self.sky_lo, L, optimize=True)
+        hi = None
+        if self.sky_hi is not None:
+            hi = np.einsum("hrjk,jk->hrk", self.sky_hi, L, optimize=True)
+        if sun is not None:
+            w = self.sun_directions.weights(sun.direction)
+            e = np.asarray(sun.irradiance, np.float64)[:3]
+            for q in np.flatnonzero(w):
+                maps += self.sun_lo[:, q] * (w[q] * e)
+                if hi is not None:
+                    hi += self.sun_hi[:, q] * (w[q] * e)
+        if hi is not None:
+            maps = np.concatenate([maps, hi[self.high_of_cluster]], axis=1)
+        return maps.astype(np.float32)
+
+    def _blend(self):
+        """The (N, C) sparse matrix of interpolation weights (built once)."""
+        m = self.__dict__.get("_blend_matrix")
+        if m is None:
+            from scipy.sparse import csr_matrix
+
+            n, k = self.index.shape
+            m = csr_matrix(
+                (
+                    self.weights.ravel().astype(np.float32),
+                    self.index.ravel(),
+                    np.arange(0, n * k + 1, k),
+                ),
+                shape=(n, self.n_clusters),
+            )
+            self.__dict__["_blend_matrix"] = m
+        return m
+
+    def environments_flat(self, sky: SkyLight) -> np.ndarray:
+        """(N, n², 3) float32 instance environments under ``sky`` (scene instance order)."""
+        maps = self.cluster_maps(sky.sh, sky.sun)
+        c, n2 = maps.shape[:2]
+        return np.asarray(self._blend() @ maps.reshape(c, n2 * 3), np.float32).reshape(-1, n2, 3)
+
+    def environments(self, sky: SkyLight) -> dict[str, np.ndarray]:
+        """Instance environments per species name under ``sky`` (what BakedScene.env_sh holds)."""
+        flat = self.environments_flat(sky)
+        out, s = {}, 0
+        for name, count in self.species:
+            out[name] = flat[s : s + count]
+            s += count
+        return out
+
+    # -- the cache file ----------------------------------------------------------------------
+
+    FIELDS = ("sky_lo", "sun_lo", "index", "weights", "meta")
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        meta = {
+            "order": self.order,
+            "elevations": list(self.sun_directions.elevations),
+            "n_azimuth": self.sun_directions.n_azimuth,
+            "species": [list(x) for x in self.species],
+            "stats": self.stats,
+        }
+        out = {
+            "sky_lo": self.sky_lo,
+            "sun_lo": self.sun_lo,
+            "index": self.index,
+            "weights": self.weights,
+            "meta": np.array(json.dumps(meta, default=float)),
+        }
+        if self.sky_hi is not None:
+            out.update(sky_hi=self.sky_hi, sun_hi=self.sun_hi, high_of_cluster=self.high_of_cluster)
+        return out
+
+    @classmethod
+    def from_arrays(cls, data: dict) -> RelightData:
+        meta = json.loads(str(data["meta"]))
+        return cls(
+            order=int(meta["order"]),
+            sun_directions=SunDirections(tuple(meta["elevations"]), int(meta["n_azimuth"])),
+            sky_lo=data["sky_lo"],
+            sun_lo=data["sun_lo"],
+            sky_hi=data.get("sky_hi"),
+            sun_hi=data.get("sun_hi"),
+            high_of_cluster=data.get("high_of_cluster"),
+            index=data["index"],
+            weights=data["weights"],
+            species=tuple((str(a), int(b)) for a, b in meta["species"]),
+            stats=dict(meta["stats"]),
+        )

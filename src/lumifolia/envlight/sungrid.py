@@ -29,6 +29,7 @@ class SunGrid:
         sun_dir: np.ndarray,
         cell: float | None = None,
         chunk: int = 65536,
+        max_columns: int = MAX_COLUMNS,
     ):
         self.terrain = scene.terrain
         c, a, b = occ.center, occ.a, occ.b
@@ -46,7 +47,7 @@ class SunGrid:
             hi = np.minimum(hi, [x1, z1])
         span = np.maximum(hi - lo, 1e-3)
         if cell is None:
-            cell = max(1.0, float(np.sqrt(span[0] * span[1] / MAX_COLUMNS)))
+            cell = max(1.0, float(np.sqrt(span[0] * span[1] / max_columns)))
         self.cell = cell
         self.lo = lo
         self.nx = int(np.ceil(span[0] / cell)) + 1
@@ -90,11 +91,17 @@ class SunGrid:
 
     def lookup(self, p: np.ndarray) -> np.ndarray:
         """Trilinear transmittance at world points (P, 3) → (P,) in [0, 1]."""
+        return self.lookup_many(self.values[None], p)[0]
+
+    def lookup_many(self, values: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Trilinear lookup of S grids of this grid's geometry, ``values`` (S, nl, nz, nx),
+        at world points (P, 3) → (S, P): the corner weights are found once for all S (the
+        relighting operator's sun directions share one geometry, envlight/operator.py)."""
         p = np.asarray(p, np.float64)
         fx = np.clip((p[:, 0] - self.lo[0]) / self.cell, 0, self.nx - 1)
         fz = np.clip((p[:, 2] - self.lo[1]) / self.cell, 0, self.nz - 1)
         fh = np.clip((p[:, 1] - self._ground(p[:, 0], p[:, 2]) - self.h0) / self.dh, 0, self.nl - 1)
-        out = np.zeros(len(p))
+        out = np.zeros((len(values), len(p)))
         i0 = [
             np.minimum(np.floor(f).astype(int), n - 2) if n > 1 else np.zeros(len(p), int)
             for f, n in ((fh, self.nl), (fz, self.nz), (fx, self.nx))
@@ -111,5 +118,5 @@ class SunGrid:
                     li = np.minimum(i0[0] + dl, self.nl - 1)
                     zi = np.minimum(i0[1] + dz, self.nz - 1)
                     xi = np.minimum(i0[2] + dx, self.nx - 1)
-                    out += w * self.values[li, zi, xi]
+                    out += w[None] * values[:, li, zi, xi]
         return out

@@ -1,0 +1,215 @@
+"""The relighting operator, built in one ray pass and reduced straight into the clusters.
+
+For fixed geometry the local environment (envlight/local.py) is linear in the residual
+sky's SH L and, for a fixed sun direction s, in the sun's irradiance E (issue 17): per
+colour channel c, env[a, c] = Σ_j A[a, j, c] L[j, c] + B_s[a, c] E[c]. Every term of a
+ray's radiance is such a product, so one march with *vector-valued* radiance yields every
+column at once (instead of n² + 1 marches, envlight/relight.py's ``instance_operator``):
+
+* an escaped ray carries T · Y_j(d) for j < n² (its sky, a column per coefficient);
+* a hit carries the bounce of the sky, (ρ_c Â_j Y_j(n) + τ_c (1 − α) Â_j Y_j(−n)) / π for
+  j < 9 (the sky's irradiance on the hit's normal, bands l ≤ 2 as in local.py);
+* and the bounce of a unit sun from each stored direction s_q (envlight/sundirs.py),
+  T_q(p) (ρ_c max(n·s_q, 0) + τ_c max(−n·s_q, 0)) / π, with T_q from one sun grid per
+  direction (coarser than the bake's grid, ``GRID_COLUMNS``: the sun grids are what this
+  costs; docs/relight.md measures the error).
+
+Projected like local.py's environments (Σ_k Y_a(d_k) rad_k 4π/K) that is each instance's
+operator (n², n² + 27 + 3S). It is never kept per instance: a cluster's map is its
+members' mean, so each instance's operator is added straight into its cluster's with
+weight 1/members (bands l < low_order into the fine clusters, the rest into the coarse
+high-band clusters, as the mixed-order store keeps them). Big clusters are represented by
+up to ``members`` of their instances (evenly spread over the member list): their mean
+estimates the cluster's; a cluster of at most ``members`` instances is exact. The ray pass
+thus costs about representatives/N of a lighting run plus the S sun grids.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from lumifolia import sh
+from lumifolia.envlight.cluster import Clustering
+from lumifolia.envlight.geometry import OcclusionScene, Surface
+from lumifolia.envlight.local import fibonacci_sphere, sample_points
+from lumifolia.envlight.sundirs import SunDirections
+from lumifolia.envlight.sungrid import SunGrid
+from lumifolia.scene.types import Scene
+
+# Columns of each sun direction's transmittance grid (the bake's own grid has up to 250k):
+# 16 × fewer, so S grids cost about what two of the bake's cost. docs/relight.md: error.
+GRID_COLUMNS = 16_384
+DEFAULT_MEMBERS = 4
+IRR_N2 = 9  # the bounce uses the sky's irradiance from bands l ≤ 2 (local.py)
+_FLOATS_PER_CHUNK = 1 << 22  # rays × channels held by one march (16 MB of float32)
+
+
+def representatives(
+    labels: np.ndarray, n_clusters: int, members: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Up to ``members`` instances per cluster, evenly spread over its sorted members:
+    (instance ids (R,), how many represent each cluster (C,))."""
+    order = np.argsort(labels, kind="stable")
+    counts = np.bincount(labels, minlength=n_clusters)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    take = np.minimum(counts, members)
+    ids = []
+    for c in np.flatnonzero(counts):
+        pick = np.linspace(0, counts[c] - 1, take[c]).round().astype(np.int64)
+        ids.append(order[starts[c] + pick])
+    ids = np.sort(np.concatenate(ids)) if ids else np.zeros(0, np.int64)
+    return ids, take
+
+
+class _Shader:
+    """Vector-valued shading: the hit's part of every operator column (see module doc)."""
+
+    def __init__(self, n_esc: int, grid: SunGrid | None, values, sun_dirs: np.ndarray):
+        self.n_esc = n_esc
+        self.grid, self.values, self.sun_dirs = grid, values, sun_dirs
+        self.a_hat = sh.expand_bands(sh.clamped_cosine_bands(3))
+        parity = np.array([1, -1, -1, -1, 1, 1, 1, 1, 1], np.float64)  # Y(−n) = (−1)^l Y(n)
+        self.parity = parity
+        self.width = n_esc + IRR_N2 * 3 + 3 * len(sun_dirs)
+
+    def __call__(self, s: Surface) -> np.ndarray:
+        n = s.normal.astype(np.float64)
+        h = len(n)
+        rho = s.albedo.astype(np.float64)
+        tau = s.transmittance.astype(np.float64)
+        has_t = (tau.sum(1) > 0).astype(np.float64)
+        yf = sh.eval_basis(n, 3) * self.a_hat  # (H, 9): irradiance of Y_j on the normal
+        back = has_t * (1.0 - s.opacity.astype(np.float64))
+        g = (
+            rho[:, None, :] * yf[:, :, None]
+            + (tau * back[:, None])[:, None, :] * (yf * self.parity)[:, :, None]
+        )
+        out = np.zeros((h, self.width), np.float32)
+        out[:, self.n_esc : self.n_esc + 27] = (g / np.pi).reshape(h, 27)
+        if len(self.sun_dirs):
+            vis = self.grid.lookup_many(self.values, s.point).T  # (H, S)
+            cs = n @ self.sun_dirs.T
+            front = np.maximum(cs, 0.0) * vis
+            behind = np.maximum(-cs, 0.0) * vis * has_t[:, None]
+            sun = rho[:, None, :] * front[:, :, None] + tau[:, None, :] * behind[:, :, None]
+            out[:, self.n_esc + 27 :] = (sun / np.pi).reshape(h, -1)
+        return out
+
+
+def sun_grids(
+    occ: OcclusionScene, scene: Scene, sun_dirs: np.ndarray, columns: int = GRID_COLUMNS
+) -> tuple[SunGrid | None, np.ndarray | None]:
+    """One transmittance grid per stored sun direction, sharing one geometry: (the first
+    grid (for its geometry), values (S, nl, nz, nx))."""
+    if not len(sun_dirs):
+        return None, None
+    grids = [SunGrid(occ, scene, d, max_columns=columns) for d in sun_dirs]
+    return grids[0], np.stack([g.values for g in grids])
+
+
+def cluster_operator_pass(
+    occ: OcclusionScene,
+    scene: Scene,
+    clustering: Clustering,
+    order: int,
+    n_dirs: int,
+    multi_point: bool = True,
+    members: int = DEFAULT_MEMBERS,
+    sun_directions: SunDirections | None = None,
+    grid_columns: int = GRID_COLUMNS,
+    threads: int | None = None,
+    progress: bool = False,
+) -> dict:
+    """Per-cluster operators in the layout of :class:`lumifolia.envlight.relight.RelightData`
+    (``sky_lo``, ``sun_lo``, ``sky_hi``, ``sun_hi``) plus numbers for the report."""
+    from tqdm import tqdm
+
+    t0 = time.perf_counter()
+    sd = sun_directions or SunDirections()
+    sdirs = sd.directions()
+    n2 = order * order
+    n_in = max(n2, IRR_N2)
+    grid, values = sun_grids(occ, scene, sdirs, grid_columns)
+    t_grid = time.perf_counter() - t0
+    shader = _Shader(n2, grid, values, sdirs)
+    w = shader.width
+    k = n_dirs
+    dirs = fibonacci_sphere(k)
+    ybasis = sh.eval_basis(dirs, order)
+    esc_rows = np.zeros((k, w), np.float32)
+    esc_rows[:, :n2] = ybasis
+    pts, npts = sample_points(occ, multi_point)
+
+    c = clustering.n_clusters
+    ids, take = representatives(clustering.labels, c, members)
+    lo = n2
+    hi = None
+    if clustering.high is not None and clustering.low_order is not None:
+        lo = min(clustering.low_order**2, n2)
+        hi = clustering.high
+    acc_lo = np.zeros((c, lo, w))
+    wt_lo = 1.0 / np.maximum(take, 1)
+    if hi is not None:
+        acc_hi = np.zeros((hi.n_clusters, n2 - lo, w))
+        counts = np.bincount(clustering.labels, minlength=c).astype(np.float64)
+        hcounts = np.bincount(hi.labels, minlength=hi.n_clusters).astype(np.float64)
+        # a representative stands for count/take members of its fine cluster, which is
+        # nested in one coarse cluster: weights that make each coarse sum a member mean
+        wt_hi = counts / np.maximum(take, 1) / np.maximum(hcounts[clustering.high_of_cluster], 1)
+
+    chunk = max(1, _FLOATS_PER_CHUNK // (k * w))
+    starts = list(range(0, len(ids), chunk))
+
+    def work(s: int) -> tuple[np.ndarray, np.ndarray]:
+        sub = ids[s : s + chunk]
+        m = len(sub)
+        point_idx = np.arange(k)[None, :] % npts[sub][:, None]
+        o = pts[sub[:, None], point_idx].reshape(-1, 3)
+        d = np.broadcast_to(dirs[None], (m, k, 3)).reshape(-1, 3)
+        esc = np.broadcast_to(esc_rows[None], (m, k, w)).reshape(-1, w)
+        rad = occ.march(o, d, np.repeat(sub, k), esc, shader).reshape(m, k, w)
+        return sub, np.einsum("ka,mkw->maw", ybasis, rad, optimize=True) * (4.0 * np.pi / k)
+
+    threads = threads or min(os.cpu_count() or 1, 8)
+    with (
+        ThreadPoolExecutor(max_workers=threads) as pool,
+        tqdm(
+            total=len(ids), desc="relight operator", unit="plant", disable=not progress, leave=False
+        ) as bar,
+    ):
+        for sub, op in pool.map(work, starts):
+            lab = clustering.labels[sub]
+            np.add.at(acc_lo, lab, op[:, :lo] * wt_lo[lab][:, None, None])
+            if hi is not None:
+                np.add.at(
+                    acc_hi,
+                    clustering.high_of_cluster[lab],
+                    op[:, lo:] * wt_hi[lab][:, None, None],
+                )
+            bar.update(len(sub))
+
+    def split(acc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rows = acc.shape[1]
+        sky = np.zeros((len(acc), rows, n_in, 3), np.float32)
+        sky[:, :, :n2, :] = acc[:, :, :n2, None]
+        sky[:, :, :IRR_N2, :] += acc[:, :, n2 : n2 + 27].reshape(len(acc), rows, IRR_N2, 3)
+        sun = acc[:, :, n2 + 27 :].reshape(len(acc), rows, len(sdirs), 3)
+        return sky, np.ascontiguousarray(sun.transpose(0, 2, 1, 3), dtype=np.float32)
+
+    sky_lo, sun_lo = split(acc_lo)
+    out = {"sky_lo": sky_lo, "sun_lo": sun_lo, "sky_hi": None, "sun_hi": None}
+    if hi is not None:
+        out["sky_hi"], out["sun_hi"] = split(acc_hi)
+    out["stats"] = {
+        "representatives": int(len(ids)),
+        "members_per_cluster": int(members),
+        "sun_directions": int(len(sdirs)),
+        "sun_grid_columns": int(grid.nx * grid.nz) if grid is not None else 0,
+        "seconds_sun_grids": t_grid,
+        "seconds": time.perf_counter() - t0,
+    }
+    return out
