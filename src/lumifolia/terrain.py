@@ -267,6 +267,7 @@ def load_terrain(
     land_cover: str | Path | None = None,
     legend: dict[int, np.ndarray] | None = None,
     texture_resolution: float | None = None,
+    land_cover_classes: dict[int, str] | None = None,
 ) -> Terrain:
     """Heightmap file (+ optional colour or land-cover raster) → Terrain.
 
@@ -276,6 +277,9 @@ def load_terrain(
     resamples (see :func:`lumifolia.scene.raster.read_dem`). A georeferenced ``color_map``
     or ``land_cover`` (class value → albedo through ``legend``) is reprojected onto the
     terrain's extent whatever its CRS and resolution; a plain image is stretched over it.
+    ``land_cover_classes`` (class value → legend name) gives the ground material's class
+    weights per vertex (``Terrain.ground_weights``, :func:`lumifolia.ground.landcover.
+    vertex_weights`): names it does not know, and uncovered ground, keep the slope's.
     """
     path = Path(path)
     if path.suffix.lower() in DEM_SUFFIXES:
@@ -315,7 +319,7 @@ def load_terrain(
             height_offset=offset,
             source=path,
         )
-    colors, meta = None, {}
+    colors, meta, codes, covered = None, {}, None, None
     if color_map is not None and land_cover is not None:
         raise LumifoliaError(f"{path}: give color_map or land_cover, not both")
     drape_path = color_map if color_map is not None else land_cover
@@ -331,7 +335,9 @@ def load_terrain(
                 spacing=spacing,
                 legend=legend if land_cover is not None else None,
                 texture_resolution=texture_resolution,
+                keep_codes=land_cover is not None,
             )
+            codes = meta.pop("codes", None)
             if not covered.all():
                 colors = _fill_uncovered(colors, covered, heights * vertical_exaggeration, spacing)
         elif land_cover is not None:
@@ -351,6 +357,11 @@ def load_terrain(
     )
     t.geo = georef
     t.meta["vertical_exaggeration"] = float(vertical_exaggeration)
+    if codes is not None:
+        from lumifolia.ground.landcover import vertex_weights
+
+        t.ground_weights, cover_stats = vertex_weights(t, codes, covered, land_cover_classes or {})
+        meta["ground_classes"] = cover_stats
     if meta:
         t.meta["drape"] = meta
     return t

@@ -125,6 +125,7 @@ class FrameRenderer:
         t0 = time.perf_counter()
         settings = (settings or RenderSettings()).validated()
         gpu = self.prepare(baked)
+        self.ground.prepare(gpu)  # land-cover class weights onto the terrain, the skirt
         scene = baked.scene
         aspect = width / height
         view, proj = camera_matrices(camera, aspect)

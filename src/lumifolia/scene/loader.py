@@ -214,13 +214,18 @@ def _terrain_inner(v: Validator, t: dict, base: Path) -> Terrain:
         if bounds_crs is not None and bounds is None:
             raise v.error(p + ("bounds_crs",), "needs bounds")
         cmap = v.file(t, p, "color_map", base, None)
-        land, legend = None, None
+        land, legend, names = None, None, None
         if "land_cover" in t:
             lt = v.get(t, p, "land_cover", dict)
             lp = p + ("land_cover",)
             v.check_keys(lt, lp, {"file", "legend"}, {"file", "legend"})
             land = v.file(lt, lp, "file", base)
             legend = _legend(v, v.get(lt, lp, "legend", dict), lp + ("legend",))
+            # the class names pick the ground material's classes (lumifolia.ground.landcover)
+            names = {
+                int(k): (e if isinstance(e, str) else str(e.get("name", "")))
+                for k, e in lt["legend"].items()
+            }
             if cmap is not None:
                 raise v.error(lp, "give color_map or land_cover, not both")
         origin = v.get(t, p, "origin", "vec", None, length=2)
@@ -238,6 +243,7 @@ def _terrain_inner(v: Validator, t: dict, base: Path) -> Terrain:
             fill_nodata=v.get(t, p, "fill_nodata", bool, False),
             land_cover=land,
             legend=legend,
+            land_cover_classes=names,
             texture_resolution=v.get(t, p, "texture_resolution", float, None, low=1e-3),
         )
     if "procedural" in t:

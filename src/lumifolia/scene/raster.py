@@ -260,6 +260,7 @@ def drape(
     spacing: float,
     legend: dict[int, np.ndarray] | None = None,
     texture_resolution: float | None = None,
+    keep_codes: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Resample a georeferenced raster onto the terrain grid's extent → linear RGB texture.
 
@@ -268,7 +269,9 @@ def drape(
     integer bands are sRGB-encoded (÷ 255 or ÷ 65535, then decoded), float bands are taken
     as linear albedo; bilinear (average when shrinking). Land cover (``legend`` = class value
     → linear RGB albedo): nearest (mode when shrinking), every class found must be in the legend.
-    Returns (texture (H, W, 3) float32, covered (H, W) bool, stats).
+    Returns (texture (H, W, 3) float32, covered (H, W) bool, stats); with ``keep_codes``
+    (land cover only) ``stats["codes"]`` is the (H, W) int64 class raster itself (0 where
+    not covered), for the ground material's class weights — pop it before reporting stats.
     """
     from rasterio.enums import Resampling
     from rasterio.transform import Affine
@@ -341,6 +344,8 @@ def drape(
             stats = {
                 "classes": {int(c): int(n) for c, n in zip(found, counts)},
             }
+            if keep_codes:
+                stats["codes"] = dst
         else:
             nb = min(src.count, 3)
             dtype = np.dtype(src.dtypes[0])
