@@ -10,7 +10,13 @@ from lumifolia.errors import LumifoliaError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from lumifolia.cli import add_json_flag, finite_float, int_in_range, set_handler
+    from lumifolia.cli import (
+        add_json_flag,
+        finite_float,
+        float_in_range,
+        int_in_range,
+        set_handler,
+    )
     from lumifolia.render.tonemap import DEFAULT_DISPLAY, DISPLAY_TRANSFORMS
 
     p = subparsers.add_parser(
@@ -18,11 +24,28 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="render a still (PNG tone-mapped, EXR linear HDR)",
         description=(
             "Render SCENE (a scene .toml) headless. Without SCENE: the built-in default scene; "
-            "--sky/--plant put any sky and plant on the default stage with an automatic camera."
+            "--sky/--plant put any sky and plant on the default stage with an automatic camera. "
+            "With SCENE, --time T or --sky FILE re-use the scene's bake (cached) and relight it "
+            "under the physical sky at T or under FILE's sky."
         ),
     )
     p.add_argument("scene", nargs="?", help="scene file (.toml); default: the built-in scene")
-    p.add_argument("--sky", help="HDR sky (.hdr/.exr) for the default stage")
+    p.add_argument(
+        "--sky",
+        help="HDR sky (.hdr/.exr): for the default stage, or with SCENE its bake relit under it",
+    )
+    p.add_argument(
+        "--time",
+        help="ISO 8601 time, e.g. 2026-06-21T17:00+02:00 (no offset: civil time at the scene's "
+        "place): the bake relit under the physical sky then (docs/daylight.md)",
+    )
+    p.add_argument(
+        "--latitude",
+        type=float_in_range(-90, 90),
+        help="place for --time when the scene has none (no [sky] physical, no georeferenced "
+        "terrain)",
+    )
+    p.add_argument("--longitude", type=float_in_range(-180, 180), help="with --latitude")
     p.add_argument(
         "--plant", help="plant file (.obj/.glb/.gltf/.toml) or species name for the default stage"
     )
@@ -103,17 +126,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _scene(args: argparse.Namespace):
     from lumifolia.render.stage import default_stage
 
-    if args.scene and (args.sky or args.plant):
+    if args.scene and args.plant:
         raise LumifoliaError(
             "give either SCENE or --sky/--plant (the latter use the default stage)"
         )
+    if args.sky and getattr(args, "time", None):
+        raise LumifoliaError("give --time or --sky, not both")
     if args.scene:
         path = Path(args.scene)
         if not path.exists():
             raise LumifoliaError(f"{path}: scene file not found")
         from lumifolia.scene import load_scene
 
-        return load_scene(path)
+        return load_scene(path)  # with --sky: relit under it after the bake (run)
     if args.sky or args.plant:
         if args.sky and not Path(args.sky).exists():
             raise LumifoliaError(f"{args.sky}: sky file not found")
@@ -188,8 +213,23 @@ def run(args: argparse.Namespace) -> dict:
         camera = scene.cameras[args.camera]
     else:
         camera = next(iter(scene.cameras.values())) if scene.cameras else auto_camera(scene)
+    from lumifolia.daylight.relit import relit, requested_sky, sky_report
+
+    # --time / --sky with SCENE: the scene's own bake (cached), relit under the asked sky
+    asked = requested_sky(
+        scene,
+        time=args.time,
+        sky_file=args.sky if args.scene else None,
+        latitude=args.latitude,
+        longitude=args.longitude,
+    )
     baked = bake(scene, bake_settings(args, settings.mode), progress=True)
     t_bake = time.perf_counter() - t0
+    t_relight = None
+    if asked is not None:
+        t1 = time.perf_counter()
+        baked = relit(baked, asked[0], progress=True)
+        t_relight = time.perf_counter() - t1
     renderer = default_renderer()
     hdr = renderer.render(baked, camera, args.width, args.height, settings)
     stats = renderer.stats
@@ -212,4 +252,6 @@ def run(args: argparse.Namespace) -> dict:
         "renderer": renderer.name,
         "camera": camera.name,
         "scene": scene.name,
+        **(asked[1] if asked is not None else sky_report(scene.sky)),
+        "relight_seconds": None if t_relight is None else round(t_relight, 3),
     }
