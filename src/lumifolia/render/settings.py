@@ -66,7 +66,7 @@ class RenderSettings:
     aerial: bool = False
     ground_detail: bool = False
     skirt: bool = False  # ground to the horizon: far skirt + horizon plane (ground_cover_pass)
-    glossy_indirect: bool = True  # full: Schlick's top layer reflects the SH sky (issue 13.3)
+    glossy_indirect: bool = False  # full: the top layer reflects the SH sky (13.3; compare: on)
     crown_volume: bool = True  # full: per-species occlusion volume on the PRT (issue 13.1)
 
     @classmethod
