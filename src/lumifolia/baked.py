@@ -22,6 +22,7 @@ from lumifolia.transfer.types import Transfer
 if TYPE_CHECKING:  # the atlas data type lives with the LOD policy (numpy only)
     from lumifolia.envlight.relight import RelightData
     from lumifolia.lod.impostor import ImpostorAtlas
+    from lumifolia.transfer.volume import TransferVolume
 
 Quality = Literal["draft", "final"]
 
@@ -76,6 +77,9 @@ class BakedSpecies:
     levels: list[PlantModel]
     transfers: list[Transfer | None]
     impostor: ImpostorAtlas | None = None
+    # crown-interior SH visibility grid of levels[0] (lumifolia.transfer.volume; bake part
+    # bake/volume_part.py), shared by every mesh level; None = the renderer uses none
+    volume: TransferVolume | None = None
 
 
 @dataclass
