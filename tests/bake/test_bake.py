@@ -10,6 +10,8 @@ from bake.scenes import TINY, snapshot, two_species_scene
 from lumifolia import sh
 from lumifolia.bake import bake
 from lumifolia.bake import run as bake_run
+from lumifolia.bake.engine import tasks as engine_tasks
+from lumifolia.errors import LumifoliaError
 
 
 @pytest.fixture(scope="module")
@@ -107,17 +109,18 @@ def test_baked_light_analytic(baked_twice, scene):
 
 def test_interrupted_bake_resumes(scene, tmp_path, monkeypatch):
     calls = {"n": 0}
-    real = bake_run.bake_lighting
+    real = engine_tasks.lighting_task
 
     def failing(*args, **kwargs):
         calls["n"] += 1
         raise RuntimeError("power cut")
 
-    monkeypatch.setattr(bake_run, "bake_lighting", failing)
-    with pytest.raises(RuntimeError, match="power cut"):
+    monkeypatch.setattr(engine_tasks, "lighting_task", failing)
+    # a task's failure is one error naming the task and the cause
+    with pytest.raises(LumifoliaError, match="bake task lighting failed: RuntimeError: power cut"):
         bake(scene, TINY, cache_dir=tmp_path)
     assert calls["n"] == 1
-    monkeypatch.setattr(bake_run, "bake_lighting", real)
+    monkeypatch.setattr(engine_tasks, "lighting_task", real)
     resumed = bake(scene, TINY, cache_dir=tmp_path)
     # what was done before the failure comes from the cache, the rest is computed
     assert all(v for k, v in resumed.cache_hits.items() if k.startswith("transfer:"))

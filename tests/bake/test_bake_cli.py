@@ -9,7 +9,10 @@ from lumifolia.cli import main
 
 
 def _run(capsys, *argv) -> tuple[int, dict | None, str]:
-    rc = main(["bake", *argv])
+    try:
+        rc = main(["bake", *argv])
+    except SystemExit as e:  # argparse refuses an option before the command runs
+        rc = e.code
     cap = capsys.readouterr()
     return rc, (json.loads(cap.out) if rc == 0 else None), cap.err
 
@@ -33,9 +36,25 @@ def test_bake_cli_json_on_the_shipped_grove(capsys, tmp_path):
     assert rc == 0 and all(second["cache_hits"].values())
     assert second["bytes_on_disk"] == first["bytes_on_disk"]
     assert second["seconds"]["total"] < first["seconds"]["total"]
+    # how it ran: the local engine, one worker; PRT ×2, terrain, lighting; all resumed the 2nd time
+    assert (first["engine"], first["workers"], first["tasks"]) == ("local", 1, 4)
+    assert first["resumed_tasks"] == 0 and second["resumed_tasks"] == second["tasks"] == 4
+    assert 50 < first["peak_rss_mb"] < 16384
 
 
 def test_bake_cli_missing_scene_is_one_line_exit_2(capsys, tmp_path):
     rc, _, err = _run(capsys, str(tmp_path / "nope.toml"), "--json")
     assert rc == 2
     assert "nope.toml" in err and len(err.strip().splitlines()) == 1
+
+
+def test_bake_cli_engine_options_are_checked_in_one_line(capsys, tmp_path):
+    for argv, words in (
+        (("--address", "127.0.0.1:6379"), "--engine ray"),
+        (("--workers", "2"), "--engine ray"),
+        (("--engine", "ray", "--workers", "0"), "--workers"),
+        (("--engine", "spark"), "--engine"),
+    ):
+        rc, _, err = _run(capsys, "grove", "--cache-dir", str(tmp_path), *argv, "--json")
+        assert rc == 2, argv
+        assert words in err and len(err.strip().splitlines()) == 1, (argv, err)

@@ -1,4 +1,5 @@
-"""CLI: ``lumifolia bake [SCENE] [--quality draft|final] [--cache-dir DIR] [--json]``.
+"""CLI: ``lumifolia bake [SCENE] [--quality draft|final] [--cache-dir DIR]
+[--engine local|ray] [--address ADDR] [--workers N] [--json]``.
 
 Runs the bake alone (render, view, bench and compare bake what is missing themselves) and
 reports per-part seconds, cache hits, counts and the bytes its cache files take on disk.
@@ -9,7 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from lumifolia.cli import add_json_flag, set_handler
+from lumifolia.cli import add_json_flag, int_in_range, set_handler
 
 
 def register(subparsers) -> None:
@@ -30,6 +31,23 @@ def register(subparsers) -> None:
     p.add_argument("--no-local-env", action="store_true", help="every instance sees the open sky")
     p.add_argument("--no-terrain-prt", action="store_true", help="no terrain sky transfer")
     p.add_argument("--no-lod", action="store_true", help="level 0 only: no simplified levels")
+    p.add_argument(
+        "--engine",
+        choices=["local", "ray"],
+        default="local",
+        help="local: this process (default); ray: Ray tasks (same results; needs lumifolia[ray])",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        help="with --engine ray: a running Ray cluster to join (e.g. 10.0.0.5:6379 or auto)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int_in_range(1, None),
+        default=None,
+        help="with --engine ray and no --address: CPUs of the local Ray cluster (default: all)",
+    )
     add_json_flag(p)
     set_handler(p, run, format_text)
 
@@ -51,7 +69,19 @@ def run(args: argparse.Namespace) -> dict:
     from lumifolia.scene import load_scene, resolve_scene
 
     scene = load_scene(resolve_scene(args.scene))
-    baked = bake(scene, settings_from_args(args), progress=True, cache_dir=args.cache_dir)
+    from lumifolia.errors import LumifoliaError
+
+    if args.engine != "ray" and (args.address is not None or args.workers is not None):
+        raise LumifoliaError("--address and --workers need --engine ray")
+    baked = bake(
+        scene,
+        settings_from_args(args),
+        engine=args.engine,
+        address=args.address,
+        workers=args.workers,
+        progress=True,
+        cache_dir=args.cache_dir,
+    )
     return {"quality": args.quality, **summary(baked)}
 
 
@@ -60,6 +90,8 @@ def format_text(r: dict) -> str:
     lines = [
         f"baked {r['scene']}: {c['species']} species, {c['levels']} level meshes, "
         f"{c['instances']} instances, {c['clusters']} clusters ({r['quality']})",
+        f"  engine {r['engine']}: {r['workers']} workers, {r['tasks']} tasks "
+        f"({r['resumed_tasks']} from the cache), peak memory {r['peak_rss_mb']:.0f} MiB",
     ]
     for part, secs in r["seconds"].items():
         if part != "total":

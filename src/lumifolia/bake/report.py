@@ -26,8 +26,17 @@ def summary(baked: BakedScene) -> dict:
             parts["impostors" if name == "impostor" else name] = (
                 f"{sum(mine)}/{len(mine)} from cache"
             )
+    eng = baked.report.get("engine", {})
     return {
         "scene": baked.scene.name,
+        # how it ran (the arrays do not depend on it): runner, its CPUs, tasks and how many
+        # came from the cache, the driver's and each worker process's peak resident memory
+        "engine": eng.get("engine", "local"),
+        "workers": int(eng.get("workers", 1)),
+        "tasks": int(eng.get("tasks", 0)),
+        "resumed_tasks": int(eng.get("resumed_tasks", 0)),
+        "peak_rss_mb": float(eng.get("peak_rss_mb", 0.0)),
+        "worker_peak_rss_mb": dict(eng.get("worker_peak_rss_mb", {})),
         "seconds": dict(baked.timings),
         "cache_hits": hits,
         "parts": parts,
@@ -43,7 +52,14 @@ def summary(baked: BakedScene) -> dict:
         },
         "lighting": {
             k: lighting[k]
-            for k in ("irradiance_rel_error_mean", "irradiance_rel_error_max", "storage_ratio")
+            for k in (
+                "irradiance_rel_error_mean",
+                "irradiance_rel_error_max",
+                "storage_ratio",
+                "tiles",
+                "tile_size_m",
+                "halo_m",
+            )
             if k in lighting
         },
         "bytes_on_disk": bytes_on_disk(files),

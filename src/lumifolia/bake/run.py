@@ -11,6 +11,12 @@ an interrupted bake resumes from the parts — and, for PRT, the chunks — alre
     lighting    local environments → clusters → interpolation (<cache>/envlight/env-*, lighting-*)
     impostors   the far level's atlas per distinct model (<cache>/impostors)
 
+The parts run as tasks (``lumifolia.bake.engine``): PRT per distinct model, the terrain, the
+lighting per tile of instances (``envlight.tiles``; one task for scenes below the tiling
+threshold), then impostors per model and interpolation per tile. ``engine="local"`` runs them
+here in order, ``engine="ray"`` as Ray tasks; both run the same tasks on the same inputs, so
+the arrays are the same (tested, tests/bake/test_engine.py).
+
 The Scene is only read. Nothing here draws a frame: the impostor capture is the only GL use.
 """
 
@@ -22,16 +28,11 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from lumifolia.bake.parts import (
-    bake_impostor_part,
-    bake_level_transfer,
-    bake_levels,
-    bake_lighting,
-    bake_terrain,
-    bake_transfer,
-)
+from lumifolia.bake.engine.tasks import Outcome, peak_rss_mb
+from lumifolia.bake.parts import bake_levels
 from lumifolia.baked import BakedScene, BakedSpecies, BakeSettings
 from lumifolia.cache import default_cache_dir, ensure_writable_dir
+from lumifolia.errors import LumifoliaError
 from lumifolia.limits import check_limit, check_memory
 from lumifolia.scene.types import Scene
 
@@ -40,6 +41,10 @@ from lumifolia.scene.types import Scene
 # four copies of its (n², 3) float64 SH vector (local, features, cluster map, interpolated).
 ENV_SAMPLE_BYTES = 128 * 3 * 8
 ENV_COPIES = 4
+# tiled lighting: receiver and member indices (int64, members ≈ 1.7× receivers with a 30 m
+# halo on 200 m tiles) and the member transforms of the plan (float32 4×4)
+TILE_PLAN_BYTES = 8 * 3 + 64 * 2
+TILE_INSTANCES_MAX = 40_000  # a dense tile's receivers (meadow_1m: ~10k)
 
 
 def memory_estimate(scene: Scene, settings: BakeSettings) -> int:
@@ -52,7 +57,15 @@ def memory_estimate(scene: Scene, settings: BakeSettings) -> int:
     n2 = settings.sh_order**2
     total = 0
     if settings.local_env and scene.n_instances > 1:
-        total += scene.n_instances * (ENV_SAMPLE_BYTES + ENV_COPIES * n2 * 3 * 8)
+        from lumifolia.bake.engine.lighting import tiled
+
+        if tiled(scene):
+            # streamed by tile: the driver holds one float32 environment per instance (the
+            # result) and the tile plan's indices; a tile's working set is one task's
+            total += scene.n_instances * (n2 * 3 * 4 + TILE_PLAN_BYTES)
+            total += TILE_INSTANCES_MAX * (ENV_SAMPLE_BYTES + ENV_COPIES * n2 * 3 * 8)
+        else:
+            total += scene.n_instances * (ENV_SAMPLE_BYTES + ENV_COPIES * n2 * 3 * 8)
     if settings.terrain_prt and scene.terrain is not None:
         v = int(scene.terrain.positions.shape[0])
         total += v * (64 * 3 * 8 + n2 * 8)  # 64 directions a vertex, float64, and its vector
@@ -65,7 +78,7 @@ def memory_estimate(scene: Scene, settings: BakeSettings) -> int:
 
 
 def _plan(scene: Scene, settings: BakeSettings) -> list[str]:
-    """The part names this bake runs (for the progress bar's total)."""
+    """The part names this bake runs."""
     parts = ["levels"]
     if settings.prt_samples > 0:
         parts.append("transfer")
@@ -78,34 +91,95 @@ def _plan(scene: Scene, settings: BakeSettings) -> list[str]:
     return parts
 
 
+class _Progress:
+    """Finished tasks: a tqdm bar on stderr (progress=True) and/or a callback(outcome, done,
+    total) (progress=callable; raising in it interrupts the bake like Ctrl-C)."""
+
+    def __init__(self, progress, total: int):
+        self.cb = progress if callable(progress) else None
+        self.bar = tqdm(
+            total=total,
+            desc="bake",
+            unit="task",
+            file=sys.stderr,
+            leave=False,
+            disable=progress is not True,
+        )
+        self.done = 0
+        self.total = total
+
+    def add(self, n: int) -> None:
+        self.total += n
+        self.bar.total = self.total
+        self.bar.refresh()
+
+    def __call__(self, o: Outcome) -> None:
+        self.done += 1
+        self.bar.set_postfix_str(o.key, refresh=False)
+        self.bar.update(1)
+        if self.cb is not None:
+            self.cb(o, self.done, self.total)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
 def bake(
     scene: Scene,
     settings: BakeSettings | None = None,
     *,
-    progress: bool = False,
+    engine: str = "local",
+    address: str | None = None,
+    workers: int | None = None,
+    progress=False,
     cache_dir: str | Path | None = None,
     ctx=None,
 ) -> BakedScene:
     """Bake ``scene`` (read only) with ``settings``; every part cached under ``cache_dir``.
 
+    engine: ``"local"`` (this process, in order; the default, no Ray) or ``"ray"`` (Ray tasks:
+    ``address`` joins a running cluster, else a local one of ``workers`` CPUs, default all).
+    The results do not depend on the engine. progress: True for a bar on stderr, or a
+    callable(outcome, done, total) called after each finished task.
     cache_dir: the cache root (default ``lumifolia.cache.default_cache_dir()``); the parts
-    use its subfolders transfer/, envlight/ and impostors/.
-    ctx: a moderngl context for the impostor capture (default: the shared one, made when
-    needed).
+    use its subfolders transfer/, envlight/ and impostors/ — on a cluster a shared folder.
+    ctx: a moderngl context for the impostor capture under the local engine (default: the
+    shared one, made when needed; Ray workers make their own).
     """
+    from lumifolia.bake.engine import make_runner
+
     settings = settings or BakeSettings()
     check_limit("sh_order", settings.sh_order, "bake settings")
     check_limit("prt_samples", settings.prt_samples, "bake settings")
     check_limit("instances", scene.n_instances, f"scene {scene.name!r}")
+    if workers is not None and (int(workers) != workers or workers < 1):
+        raise LumifoliaError(f"bake workers must be a whole number ≥ 1, not {workers!r}")
     root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     check_memory(memory_estimate(scene, settings), f"baking scene {scene.name!r}")
     ensure_writable_dir(root, "bake cache folder")  # before minutes of work, not after
+    t_all = time.perf_counter()
+    with make_runner(engine, address, workers) as runner:
+        baked = _bake(scene, settings, runner, root, progress, ctx)
+    baked.timings["total"] = time.perf_counter() - t_all
+    rep = baked.report["engine"]
+    rep["peak_rss_mb"] = round(peak_rss_mb(), 1)
+    return baked
+
+
+def _bake(scene, settings, runner, root: Path, progress, ctx) -> BakedScene:
+    from lumifolia.bake.engine import Task
+    from lumifolia.bake.engine.lighting import TiledLighting, tiled
+    from lumifolia.bake.engine.tasks import (
+        impostor_task,
+        lighting_task,
+        terrain_task,
+        transfer_task,
+    )
+
     plan = _plan(scene, settings)
     timings: dict[str, float] = {name: 0.0 for name in plan}
     hits: dict[str, bool] = {}
-    files: dict[str, Path] = {}
-    t_all = time.perf_counter()
-    bar = tqdm(plan, desc="bake", unit="part", file=sys.stderr, disable=not progress, leave=False)
+    files: dict[str, Path | str] = {}
 
     # one chain per distinct model (species may share a model object)
     by_model: dict[int, BakedSpecies] = {}
@@ -115,75 +189,114 @@ def bake(
             by_model[id(sp.model)] = BakedSpecies(sp.name, [], [], None)
             distinct.append(sp)
 
-    bar.set_postfix_str("levels")
     t = time.perf_counter()
     for sp in distinct:
         bs = by_model[id(sp.model)]
         bs.levels = bake_levels(sp.model) if settings.lod else [sp.model]
         bs.transfers = [None] * len(bs.levels)
     timings["levels"] = time.perf_counter() - t
-    bar.update(1)
 
+    # stage 1: everything that needs only the scene
+    tasks: list[Task] = []
     if "transfer" in plan:
-        bar.set_postfix_str("transfer")
-        t = time.perf_counter()
         for sp in distinct:
             bs = by_model[id(sp.model)]
-            tr, cached, path = bake_transfer(bs.levels[0], settings, root / "transfer", progress)
-            bs.transfers[0] = tr
-            hits[f"transfer:{bs.name}:0"] = cached
-            files[f"transfer:{bs.name}:0"] = path
-            for k, level in enumerate(bs.levels[1:], start=1):
-                if level is bs.levels[0]:
-                    bs.transfers[k] = tr  # the chain fell back to the full mesh
-                else:
-                    bs.transfers[k] = bake_level_transfer(bs.levels[0], tr, level)
-                # derived from level 0's (cached) transfer, recomputed in well under a second
-                hits[f"transfer:{bs.name}:{k}"] = cached
-        timings["transfer"] = time.perf_counter() - t
-        bar.update(1)
+            args = (bs.levels, settings, str(root / "transfer"))
+            tasks.append(Task(f"transfer:{bs.name}", "transfer", transfer_task, args))
+    shared_scene = None
+    if "terrain" in plan:
+        shared_scene = runner.share(scene)
+        args = (shared_scene, settings, str(root / "envlight"))
+        tasks.append(Task("terrain", "terrain", terrain_task, args))
+    lighting = None
+    if "lighting" in plan:
+        (root / "envlight").mkdir(parents=True, exist_ok=True)
+        if tiled(scene):
+            lighting = TiledLighting(scene, settings, runner, root / "envlight")
+            tasks += lighting.tile_tasks()
+        else:
+            shared_scene = shared_scene if shared_scene is not None else runner.share(scene)
+            args = (shared_scene, settings, str(root / "envlight"))
+            tasks.append(Task("lighting", "lighting", lighting_task, args))
+    n_second = (len(distinct) if "impostors" in plan else 0) + (
+        len(lighting.tiles) if lighting is not None else 0
+    )
+    bar = _Progress(progress, len(tasks) + n_second)
+    try:
+        done = runner.run(tasks, bar)
+
+        # stage 2: what needs stage 1's results (impostors the transfer, interpolation the
+        # merged clustering)
+        tasks2: list[Task] = []
+        if "impostors" in plan:
+            for sp in distinct:
+                bs = by_model[id(sp.model)]
+                tr = done[f"transfer:{bs.name}"].value[0][0] if "transfer" in plan else None
+                args = (bs.levels[0], tr, settings, str(root))
+                tasks2.append(Task(f"impostor:{bs.name}", "impostors", impostor_task, args))
+        if lighting is not None:
+            tasks2 += lighting.interpolation_tasks(done)
+
+        def on_done(o: Outcome) -> None:
+            if o.key.startswith("lighting:interpolate:"):
+                lighting.take(o)
+            bar(o)
+
+        if ctx is not None and runner.name == "local":
+            # the caller's GL context for the capture (local engine only: one process)
+            for i, tk in enumerate(tasks2):
+                if tk.fn is impostor_task:
+                    tasks2[i] = Task(tk.key, tk.part, _impostor_with_ctx(ctx), tk.args)
+        done.update(runner.run(tasks2, on_done))
+    finally:
+        bar.close()
+
+    for key, o in done.items():
+        part = next(tk.part for tk in tasks + tasks2 if tk.key == key)
+        timings[part] = timings.get(part, 0.0) + o.seconds
+
+    for sp in distinct:
+        bs = by_model[id(sp.model)]
+        if "transfer" in plan:
+            o = done[f"transfer:{bs.name}"]
+            bs.transfers, files[f"transfer:{bs.name}:0"] = o.value
+            for k in range(len(bs.levels)):
+                # levels ≥ 1 are derived from level 0's (cached) transfer in well under a second
+                hits[f"transfer:{bs.name}:{k}"] = o.cached
+        if "impostors" in plan:
+            o = done[f"impostor:{bs.name}"]
+            (bs.impostor, files[f"impostor:{bs.name}"]), hits[f"impostor:{bs.name}"] = (
+                o.value,
+                o.cached,
+            )
 
     terrain = None
     if "terrain" in plan:
-        bar.set_postfix_str("terrain")
-        t = time.perf_counter()
-        terrain, hits["terrain"], files["terrain"] = bake_terrain(
-            scene, settings, root / "envlight"
-        )
-        timings["terrain"] = time.perf_counter() - t
-        bar.update(1)
+        o = done["terrain"]
+        (terrain, files["terrain"]), hits["terrain"] = o.value, o.cached
 
-    env_sh = None
-    relight_data = None
-    lighting_stats: dict = {}
+    env_sh, relight_data, lighting_stats = None, None, {}
     if "lighting" in plan:
-        bar.set_postfix_str("lighting")
-        t = time.perf_counter()
-        lighting = bake_lighting(scene, settings, root / "envlight", progress)
-        env_sh, lighting_stats, hits["lighting"] = lighting.env_sh, lighting.stats, lighting.cached
-        relight_data = lighting.relight
-        files["lighting"], files["local_environments"] = lighting.files[:2]
-        timings["lighting"] = time.perf_counter() - t
-        bar.update(1)
-
-    if "impostors" in plan:
-        bar.set_postfix_str("impostors")
-        t = time.perf_counter()
-        for sp in distinct:
-            bs = by_model[id(sp.model)]
-            bs.impostor, hits[f"impostor:{bs.name}"], files[f"impostor:{bs.name}"] = (
-                bake_impostor_part(bs.levels[0], bs.transfers[0], settings, root, ctx)
-            )
-        timings["impostors"] = time.perf_counter() - t
-        bar.update(1)
-    bar.close()
-    timings["total"] = time.perf_counter() - t_all
+        if lighting is not None:
+            env_sh, lighting_stats, lfiles = lighting.result(done)
+            files.update(lfiles)
+            mine = [o.cached for k, o in done.items() if k.startswith("lighting:")]
+            hits["lighting"] = all(mine)
+        else:
+            o = done["lighting"]
+            part = o.value
+            env_sh, lighting_stats, hits["lighting"] = part.env_sh, part.stats, part.cached
+            relight_data = part.relight
+            files["lighting"], files["local_environments"] = part.files[:2]
 
     species = {}
     for sp in scene.species:
         shared = by_model[id(sp.model)]
         species[sp.name] = BakedSpecies(sp.name, shared.levels, shared.transfers, shared.impostor)
-    baked = BakedScene(
+    workers_rss: dict[int, float] = {}
+    for o in done.values():
+        workers_rss[o.pid] = max(workers_rss.get(o.pid, 0.0), o.peak_rss_mb)
+    return BakedScene(
         scene=scene,
         settings=settings,
         species=species,
@@ -192,6 +305,26 @@ def bake(
         relight=relight_data,
         timings=timings,
         cache_hits=hits,
-        report={"files": {k: str(v) for k, v in files.items()}, "lighting": lighting_stats},
+        report={
+            "files": {k: str(v) for k, v in files.items() if v is not None},
+            "lighting": lighting_stats,
+            "engine": {
+                "engine": runner.name,
+                "workers": runner.workers,
+                "tasks": len(done),
+                "resumed_tasks": sum(o.cached for o in done.values()),
+                "task_seconds": {k: round(o.seconds, 3) for k, o in done.items()},
+                "worker_peak_rss_mb": {str(p): round(v, 1) for p, v in workers_rss.items()},
+            },
+        },
     )
-    return baked
+
+
+def _impostor_with_ctx(ctx):
+    def impostor_task_ctx(model, transfer, settings, root):
+        from lumifolia.bake.parts import bake_impostor_part
+
+        atlas, cached, path = bake_impostor_part(model, transfer, settings, Path(root), ctx)
+        return (atlas, path), cached
+
+    return impostor_task_ctx

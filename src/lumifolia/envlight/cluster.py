@@ -257,3 +257,111 @@ def cluster_environments(
         high=high,
         high_of_cluster=high_of,
     )
+
+
+# --- clustering per region, then merged (the bake's tiled lighting, envlight/tiles.py) ------
+
+_ARRAYS = (
+    "centroids",
+    "maps",
+    "radius",
+    "errors",
+    "labels",
+    "node_axis",
+    "node_offset",
+    "node_children",
+    "node_leaf",
+)
+
+
+def clustering_to_arrays(cl: Clustering, prefix: str = "") -> dict[str, np.ndarray]:
+    """Every array and setting of ``cl`` as plain arrays (an npz cache entry, a task result);
+    the mixed-order store's coarser clustering under ``prefix + "high."``."""
+    out = {prefix + k: np.asarray(getattr(cl, k)) for k in _ARRAYS}
+    out[prefix + "meta"] = np.array(
+        [cl.threshold, 1.0 if cl.criterion == "max" else 0.0, float(cl.positional)]
+    )
+    out[prefix + "low_order"] = np.array(-1 if cl.low_order is None else cl.low_order)
+    if cl.high is not None:
+        out[prefix + "high_of_cluster"] = np.asarray(cl.high_of_cluster)
+        out.update(clustering_to_arrays(cl.high, prefix + "high."))
+    return out
+
+
+def clustering_from_arrays(d, prefix: str = "") -> Clustering:
+    """Inverse of :func:`clustering_to_arrays`."""
+    meta = np.asarray(d[prefix + "meta"])
+    low = int(d[prefix + "low_order"])
+    high = None
+    if prefix + "high_of_cluster" in d:
+        high = clustering_from_arrays(d, prefix + "high.")
+    return Clustering(
+        **{k: np.asarray(d[prefix + k]) for k in _ARRAYS},
+        threshold=float(meta[0]),
+        criterion="max" if meta[1] else "mean",
+        positional=bool(meta[2]),
+        low_order=None if low < 0 else low,
+        high=high,
+        high_of_cluster=None if high is None else np.asarray(d[prefix + "high_of_cluster"]),
+    )
+
+
+def merge_clusterings(parts: list[Clustering], members: list[np.ndarray], n: int) -> Clustering:
+    """One clustering of ``n`` instances from clusterings of disjoint regions.
+
+    ``parts[r]`` clustered the instances ``members[r]`` (indices into the n, in the order
+    its labels are); every instance is in exactly one region. Clusters are concatenated
+    region by region (ids offset), labels scattered back to instance order, the mixed-order
+    stores' coarser clusterings merged the same way (a fine cluster keeps its region's
+    coarse cluster). The regions' BSP trees are kept side by side under a root per region
+    (node ids offset) but the merged clustering is not positional: a plant's cluster is its
+    label (the regions were cut by tiles, not by the tree's planes).
+    """
+    if len(parts) != len(members):
+        raise ValueError("one member list per region clustering")
+    labels = np.full(n, -1, np.int64)
+    cents, maps, rad, err = [], [], [], []
+    axis, off, child, leaf = [], [], [], []
+    c0 = m0 = 0
+    for cl, mem in zip(parts, members):
+        mem = np.asarray(mem, np.int64)
+        if len(mem) != len(cl.labels):
+            raise ValueError("a region's members and labels differ in length")
+        labels[mem] = cl.labels + c0
+        cents.append(cl.centroids)
+        maps.append(cl.maps)
+        rad.append(cl.radius)
+        err.append(cl.errors)
+        axis.append(cl.node_axis)
+        off.append(cl.node_offset)
+        child.append(np.where(cl.node_children >= 0, cl.node_children + m0, -1))
+        leaf.append(np.where(cl.node_leaf >= 0, cl.node_leaf + c0, -1))
+        c0 += cl.n_clusters
+        m0 += len(cl.node_offset)
+    if (labels < 0).any():
+        raise ValueError("the regions do not cover every instance")
+    highs = [cl.high for cl in parts]
+    high = high_of = None
+    if parts and all(h is not None for h in highs):
+        high = merge_clusterings(highs, members, n)
+        offs = np.cumsum([0] + [h.n_clusters for h in highs[:-1]])
+        high_of = np.concatenate([cl.high_of_cluster + o for cl, o in zip(parts, offs)])
+    first = parts[0] if parts else None
+    cat = lambda xs, shape: np.concatenate(xs) if xs else np.zeros(shape)  # noqa: E731
+    return Clustering(
+        centroids=cat(cents, (0, 3)),
+        maps=cat(maps, (0, 1, 3)),
+        radius=cat(rad, (0,)),
+        errors=cat(err, (0,)),
+        labels=labels,
+        node_axis=cat(axis, (0, 3)),
+        node_offset=cat(off, (0,)),
+        node_children=cat(child, (0, 2)).astype(np.int64),
+        node_leaf=cat(leaf, (0,)).astype(np.int64),
+        threshold=first.threshold if first else 0.0,
+        criterion=first.criterion if first else "max",
+        positional=False,
+        low_order=first.low_order if (first and high is not None) else None,
+        high=high,
+        high_of_cluster=high_of,
+    )

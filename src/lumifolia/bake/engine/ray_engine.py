@@ -1,0 +1,99 @@
+"""The ``ray`` runner: every task a ``ray.remote`` task (Ray, an existing engine: no scheduler
+of our own). ``address`` joins a running cluster (``ray start --head`` elsewhere); without it
+a local cluster of ``workers`` CPUs is started and shut down again after the bake.
+
+Each task takes one CPU. Large inputs every task shares (the scene without its instances,
+the crown proxies, the merged clustering) go into Ray's object store once (``share``); a
+task's own inputs (its tile's transforms) and its result travel with it. Results are also in
+the shared cache (the task functions write them), so on a cluster the cache folder must be
+shared (NFS or similar) — or each node resumes only from what it wrote itself.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+
+from lumifolia.bake.engine.tasks import Outcome, Task, execute, task_failed
+from lumifolia.errors import LumifoliaError
+
+# a local cluster's object store: the bake moves tiles of a few MB, not GBs (Ray's default is
+# 30 % of memory, too greedy on a shared machine)
+OBJECT_STORE_BYTES = 512 * 2**20
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:  # an optional third-party engine, not one of our modules
+        raise LumifoliaError(
+            "the ray engine needs Ray: pip install 'lumifolia[ray]' (or use --engine local)"
+        ) from None
+    return ray
+
+
+class RayRunner:
+    name = "ray"
+    threads = 1  # one CPU per task: Ray schedules the cores, not the stages' thread pools
+
+    def __init__(self, address: str | None = None, workers: int | None = None):
+        ray = self._ray = _import_ray()
+        self._owns = False
+        if not ray.is_initialized():
+            kwargs = {"include_dashboard": False, "logging_level": "WARNING"}
+            if address is not None:
+                if workers is not None:
+                    raise LumifoliaError("--workers is for a local Ray cluster, not --address")
+                try:
+                    ray.init(address=address, **kwargs)
+                except (ConnectionError, RuntimeError, ValueError) as exc:
+                    raise LumifoliaError(
+                        f"cannot join the Ray cluster at {address}: {exc}"
+                    ) from None
+            else:
+                n = workers or os.cpu_count() or 1
+                ray.init(num_cpus=n, object_store_memory=OBJECT_STORE_BYTES, **kwargs)
+            self._owns = True
+        self.workers = int(ray.cluster_resources().get("CPU", 1))
+        self._remote = ray.remote(num_cpus=1, max_retries=0)(execute)
+
+    def share(self, obj):
+        return self._ray.put(obj)
+
+    def run(
+        self, tasks: list[Task], on_done: Callable[[Outcome], None] | None = None
+    ) -> dict[str, Outcome]:
+        ray = self._ray
+        pending = {self._remote.remote(t.key, t.fn, *t.args): t.key for t in tasks}
+        out: dict[str, Outcome] = {}
+        try:
+            while pending:
+                done, _ = ray.wait(list(pending), num_returns=1)
+                for ref in done:
+                    key = pending.pop(ref)
+                    try:
+                        o = ray.get(ref)
+                    except ray.exceptions.RayTaskError as exc:
+                        raise task_failed(key, exc.cause or exc) from None
+                    except ray.exceptions.RayError as exc:  # a worker died, a node was lost
+                        raise task_failed(key, exc) from None
+                    out[key] = o
+                    if on_done is not None:
+                        on_done(o)
+        except BaseException:
+            # interrupted or a task failed: stop the rest (what finished is in the cache)
+            for ref in pending:
+                ray.cancel(ref)
+            raise
+        return {t.key: out[t.key] for t in tasks}
+
+    def close(self) -> None:
+        if self._owns and self._ray.is_initialized():
+            self._ray.shutdown()
+        self._owns = False
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
