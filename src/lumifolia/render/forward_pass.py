@@ -16,8 +16,15 @@ import numpy as np
 from lumifolia.errors import LumifoliaError
 from lumifolia.lod.impostor import TRANSFER_ORDER
 from lumifolia.lod.plan import Batch
+from lumifolia.render import schlick
 from lumifolia.render.cascades import Cascade
-from lumifolia.render.scene_gpu import SceneGPU, SpeciesGPU, impostor_vao, part_vao
+from lumifolia.render.scene_gpu import (
+    UNIT_VOLUME,
+    SceneGPU,
+    SpeciesGPU,
+    impostor_vao,
+    part_vao,
+)
 from lumifolia.render.settings import RenderSettings
 from lumifolia.render.shader_units import (
     UNIT_COLOR,
@@ -152,6 +159,14 @@ class Programs:
         return list(self._progs.values())
 
 
+def _top_layer(prog: moderngl.Program, m) -> None:
+    """The material's top-layer tables of the glossy indirect term (schlick.top_lut / lobe_bands,
+    cached per (r, f0); isotropic: the atlas has no tangents and the shipped materials are)."""
+    r, f0 = float(m.schlick.roughness), float(m.schlick.f0)
+    set_uniform_bytes(prog, "u_top_lut", schlick.top_lut(r, f0).tobytes())
+    set_uniform(prog, "u_lobe", tuple(float(x) for x in schlick.lobe_bands(r, f0, 3)))
+
+
 def _material(prog: moderngl.Program, part, white: moderngl.Texture) -> None:
     m = part.material
     (part.color_tex or white).use(UNIT_COLOR)
@@ -166,6 +181,7 @@ def _material(prog: moderngl.Program, part, white: moderngl.Texture) -> None:
     set_uniform(prog, "u_roughness", float(m.schlick.roughness))
     set_uniform(prog, "u_isotropy", float(m.schlick.isotropy))
     set_uniform(prog, "u_f0", float(m.schlick.f0))
+    _top_layer(prog, m)
 
 
 def _impostor_uniforms(prog: moderngl.Program, s: SpeciesGPU, prt: bool) -> None:
@@ -198,6 +214,24 @@ def _impostor_uniforms(prog: moderngl.Program, s: SpeciesGPU, prt: bool) -> None
     set_uniform(prog, "u_roughness", float(m.schlick.roughness))
     set_uniform(prog, "u_isotropy", 1.0)  # no tangent frame in the atlas
     set_uniform(prog, "u_f0", float(m.schlick.f0))
+    _top_layer(prog, m)
+
+
+def _volume(prog: moderngl.Program, gpu: SceneGPU, s: SpeciesGPU | None, on: bool) -> None:
+    """Bind the species' crown volume (or the 1³ stand-ins: the samplers need their own units
+    either way) and switch its ratio on or off."""
+    vol = s.volume if (s is not None and on) else None
+    for unit, name, tex in zip(
+        UNIT_VOLUME, ("u_vol0", "u_vol1", "u_vol2"), vol.textures if vol else gpu.no_volume,
+        strict=True,
+    ):  # fmt: skip
+        tex.use(unit)
+        set_uniform(prog, name, unit)
+    set_uniform(prog, "u_use_volume", vol is not None)
+    if vol is not None:
+        set_uniform(prog, "u_vol_min", tuple(map(float, vol.box[0])))
+        set_uniform(prog, "u_vol_max", tuple(map(float, vol.box[1])))
+        set_uniform(prog, "u_vol_cell", vol.cell)
 
 
 def draw_batches(
@@ -211,9 +245,11 @@ def draw_batches(
     prt: bool = True,
     setup=None,
     stream_kind: str = "camera",
+    volume: bool = False,
 ) -> int:
     """Draw the batches (stream their instances, one instanced draw per part); returns the
-    triangles drawn. ``setup(prog)`` sets the pass's per-frame uniforms on first use."""
+    triangles drawn. ``setup(prog)`` sets the pass's per-frame uniforms on first use;
+    ``volume``: apply each species' crown volume (full mode, RenderSettings.crown_volume)."""
     ready: set[int] = set()
     tris = 0
 
@@ -233,6 +269,7 @@ def draw_batches(
             mg = s.levels[b.level]
             prog = use(programs.get(mg.order, "mesh", depth_only, gpu.order))
             (mg.transfer_tex if prt else mg.fallback_transfer_tex()).use(UNIT_TRANSFER)
+            _volume(prog, gpu, s, volume and prt and not depth_only)
             for part in mg.parts:
                 if depth_only:
                     (part.color_tex or white).use(UNIT_COLOR)
@@ -255,6 +292,7 @@ def draw_batches(
         elif s.impostor is not None:
             prog = use(programs.get(gpu.order, "impostor", depth_only))
             _impostor_uniforms(prog, s, prt)
+            _volume(prog, gpu, None, False)  # the atlas has no vertices to take a ratio to
             ctx.disable(moderngl.CULL_FACE)
             impostor_vao(ctx, prog, s.impostor.corners, stream).render(
                 moderngl.TRIANGLE_STRIP, instances=b.count
@@ -283,6 +321,7 @@ def draw_terrain(
     if setup is not None:
         setup(prog)
     (t.transfer_tex if prt else t.fallback_tex).use(UNIT_TRANSFER)
+    _volume(prog, gpu, None, False)
     gpu.terrain_env.use(UNIT_ENV)
     (t.color_tex or white).use(UNIT_COLOR)
     white.use(UNIT_NORMAL)
@@ -353,6 +392,7 @@ class ForwardPass:
         set_uniform(prog, "u_use_translucency", full and settings.translucency)
         set_uniform(prog, "u_use_normal_maps", full and settings.normal_maps)
         set_uniform(prog, "u_use_indirect", full)
+        set_uniform(prog, "u_use_glossy", full and settings.glossy_indirect)
         set_uniform(prog, "u_lod_colors", settings.lod_colors)
         set_uniform(prog, "u_phong_exponent", float(settings.phong_exponent))
         set_uniform(prog, "u_alpha_to_coverage", settings.msaa > 1)
@@ -411,7 +451,15 @@ class ForwardPass:
             ctx.enable_direct(GL_SAMPLE_ALPHA_TO_COVERAGE)
         try:
             tris = draw_batches(
-                ctx, self.programs, gpu, batches, white, depth_only=False, prt=prt, setup=setup
+                ctx,
+                self.programs,
+                gpu,
+                batches,
+                white,
+                depth_only=False,
+                prt=prt,
+                setup=setup,
+                volume=settings.mode == "full" and settings.crown_volume,
             )
             ground = self.ground() if settings.ground_detail and gpu.terrain is not None else None
             tris += draw_terrain(

@@ -26,6 +26,9 @@ from lumifolia.render.resources import FlatArray, ModelGPU, SkyTexture, TerrainG
 from lumifolia.transfer.types import Transfer
 
 COARSE_LEVEL_ORDER = 3  # SH order of the PRT at levels ≥ 1
+# Texture units of the crown volume's three 3-D textures (prt.glsl u_vol0..2); above
+# shader_units.py's so no pass collides (to move there: a file of the render engineer's).
+UNIT_VOLUME = (20, 21, 22)
 FLOATS_PER_INSTANCE = 20  # world_from_object columns + (index, fade, side, level)
 TERRAIN_LEVEL = 254
 
@@ -154,6 +157,38 @@ class ImpostorGPU:
                 t.release()
 
 
+class VolumeGPU:
+    """A TransferVolume as three RGBA16F 3-D textures (order-3 SH, 4 coefficients each), linear,
+    clamped to the edge (cell centres are texel centres: transfer/volume.py's layout)."""
+
+    def __init__(self, ctx: moderngl.Context, volume):
+        from lumifolia.render.environment import resize_order
+
+        if volume.order != 3:  # the shader holds 9 coefficients: truncate or pad (orthonormal)
+            c = resize_order(volume.coeffs[..., None], 3)[..., 0]
+            volume = type(volume)(3, c.astype(np.float32), volume.box)
+        self.box = np.asarray(volume.box, np.float32)
+        self.cell = float(volume.cell_size())
+        self.textures = []
+        for arr in volume.texture_slices():
+            nz, ny, nx, _ = arr.shape
+            tex = ctx.texture3d((nx, ny, nz), 4, arr.tobytes(), dtype="f2")
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            tex.repeat_x = tex.repeat_y = tex.repeat_z = False
+            self.textures.append(tex)
+
+    @staticmethod
+    def dummy(ctx: moderngl.Context) -> list[moderngl.Texture3D]:
+        """1³ textures for programs drawn without a volume (a sampler3D must not share the
+        colour map's unit, or the draw fails)."""
+        return [ctx.texture3d((1, 1, 1), 4, bytes(8), dtype="f2") for _ in UNIT_VOLUME]
+
+    def release(self) -> None:
+        for t in self.textures:
+            t.release()
+        self.textures = []
+
+
 class SpeciesGPU:
     """One species: its level chain on the GPU, all instances' environments, streams."""
 
@@ -192,6 +227,8 @@ class SpeciesGPU:
                 impostors[id(bs.impostor)] = ImpostorGPU(ctx, bs.impostor, bs.levels[0])
             self.impostor = impostors[id(bs.impostor)]
         self.n_levels = len(self.levels) + (self.impostor is not None)
+        vol = getattr(bs, "volume", None)
+        self.volume = VolumeGPU(ctx, vol) if vol is not None else None
         m = np.asarray(sp.world_from_object, np.float32).reshape(-1, 4, 4)
         self.count = int(m.shape[0])
         self.columns = np.ascontiguousarray(m.transpose(0, 2, 1).reshape(-1, 16))
@@ -220,6 +257,8 @@ class SpeciesGPU:
 
     def release(self) -> None:
         self.env.release()
+        if self.volume is not None:
+            self.volume.release()
         for s in self.streams.values():
             s.release()
 
@@ -265,6 +304,7 @@ class SceneGPU:
             rec[19] = TERRAIN_LEVEL
             self.terrain_stream.write(rec[None])
         self.sky = SkyTexture(ctx, scene.sky.residual)
+        self.no_volume = VolumeGPU.dummy(ctx)
         self.n_instances = int(self.bounds.centers.shape[0])
 
     def impostors_coverage_mips(self, preserve: bool) -> None:
@@ -285,6 +325,8 @@ class SceneGPU:
             self.terrain_env.release()
             self.terrain_stream.release()
         self.sky.release()
+        for t in self.no_volume:
+            t.release()
 
 
 def part_vao(

@@ -27,6 +27,11 @@ centroid in vec3 v_e0;
 centroid in vec3 v_e1;
 centroid in vec3 v_color;
 centroid in float v_view_depth;
+centroid in vec4 v_occ;
+centroid in vec3 v_s0;
+centroid in vec3 v_s1;
+centroid in vec3 v_obj_pos;
+flat in mat3 v_obj_from_world;
 #endif
 #ifdef TERRAIN
 centroid in vec4 v_ground_weights;  // class weights (lumifolia.ground.blend), per vertex
@@ -57,6 +62,8 @@ uniform bool u_use_shadows;
 uniform bool u_use_translucency;
 uniform bool u_use_normal_maps;
 uniform bool u_use_indirect;
+uniform bool u_use_glossy;       // full: the top layer reflects the SH sky (schlick.indirect)
+uniform vec3 u_lobe;             // that lobe's zonal SH bands (schlick.lobe_bands)
 uniform bool u_lod_colors;
 uniform vec3 u_ambient_irradiance;  // baseline: sky irradiance of an open horizontal plane
 uniform float u_phong_exponent;
@@ -107,6 +114,8 @@ void main() {
     float view_depth = -(u_view * vec4(world, 1.0)).z;
     vec3 e_near = vec3(0.0), e_far = vec3(0.0);
     if (u_use_indirect) impostor_irradiance(hit, int(v_extra.x + 0.5), e_near, e_far);
+    mat3 obj_from_world = transpose(v_rot);
+    float occ = -1.0;  // from e_near over the open plane's irradiance (the atlas has no DC apart)
 #endif
 #else
     vec4 texel = u_has_color_tex ? texture(u_color_tex, v_uv) : vec4(1.0);
@@ -158,6 +167,23 @@ void main() {
     float view_depth = v_view_depth;
     vec3 e_near = front ? v_e0 : v_e1;
     vec3 e_far = front ? v_e1 : v_e0;
+    mat3 obj_from_world = v_obj_from_world;
+    float occ = front ? v_occ.x : v_occ.y;
+    if (u_use_indirect && u_use_volume) {
+        // the crown volume's ratio on each side's shadowed term (docs/prt.md: the vertex ×
+        // ratio predictor, looked up half a cell out along the side's normal)
+        vec3 n_obj = normalize(obj_from_world * n_geo);  // n_geo faces the viewer here
+        float a_near = volume_visibility(v_obj_pos, n_obj);
+        float a_far = volume_visibility(v_obj_pos, -n_obj);
+        vec2 a_vert = front ? v_occ.zw : v_occ.wz;
+        float r_near = a_near / max(a_vert.x, 0.02);
+        float r_far = a_far / max(a_vert.y, 0.02);
+        e_near += (front ? v_s0 : v_s1) * (r_near - 1.0);
+        e_far += (front ? v_s1 : v_s0) * (r_far - 1.0);
+        e_near = max(e_near, vec3(0.0));
+        e_far = max(e_far, vec3(0.0));
+        occ = clamp(occ * r_near, 0.0, 1.0);
+    }
 #endif
 #endif
 #ifndef DEPTH_ONLY
@@ -185,7 +211,25 @@ void main() {
             color += transmittance / PI * u_sun_irradiance * (-geo_nl) * vis;
         }
         if (u_use_indirect) {
-            color += albedo / PI * e_near;
+            if (u_use_glossy && !u_lambert) {
+                // the two layers as in the sun term: the white top layer reflects the sky
+                // about the mirror direction (its lobe, occluded by the transfer's visibility)
+                // and diffusely (1 − GG); the lower layer gets (1 − F) in and out
+                float nv = max(dot(n, v), 1e-4);
+                vec2 top = schlick_top_albedo(nv);
+                vec3 l_lobe, e_open;
+                env_lobe(int(v_extra.x + 0.5), normalize(obj_from_world * reflect(-v, n)),
+                         normalize(obj_from_world * n), u_lobe, l_lobe, e_open);
+                if (occ < 0.0) {
+                    float lo = dot(e_open, vec3(0.2126, 0.7152, 0.0722));
+                    occ = lo > 0.0 ? clamp(dot(e_near, vec3(0.2126, 0.7152, 0.0722)) / lo, 0.0, 1.0)
+                                   : 1.0;
+                }
+                float low = (1.0 - schlick_fresnel(u_f0, nv)) * (1.0 - schlick_mean_fresnel(u_f0));
+                color += top.x * occ * l_lobe + (vec3(top.y) + low * albedo) / PI * e_near;
+            } else {
+                color += albedo / PI * e_near;  // the paper's diffuse-only PRT term
+            }
             if (u_use_translucency) color += transmittance / PI * e_far;
         }
     } else {

@@ -34,6 +34,11 @@ centroid out vec3 v_e0;
 centroid out vec3 v_e1;
 centroid out vec3 v_color;
 centroid out float v_view_depth;
+centroid out vec4 v_occ;  // visibility of side 0 / 1: (prt_occlusion, volume at the vertices)
+centroid out vec3 v_s0;   // the shadowed (residual sky) part of v_e0 / v_e1
+centroid out vec3 v_s1;
+centroid out vec3 v_obj_pos;
+flat out mat3 v_obj_from_world;  // the instance's rotation, inverted (the env's frame)
 #endif
 
 void main() {
@@ -58,9 +63,21 @@ void main() {
 #endif
     v_e0 = vec3(0.0);
     v_e1 = vec3(0.0);
+    v_occ = vec4(1.0);
+    v_s0 = vec3(0.0);
+    v_s1 = vec3(0.0);
+    v_obj_pos = in_position;
+    v_obj_from_world = transpose(nm) / max(length(nm[0]), 1e-12);  // R s → R^T (directions)
 #ifndef DEPTH_ONLY
     if (u_use_indirect) {
-        prt_irradiance(gl_VertexID + u_vertex_offset, instance_index(), v_e0, v_e1);
+        prt_irradiance_split(gl_VertexID + u_vertex_offset, instance_index(), v_e0, v_e1, v_s0,
+                             v_s1);
+        v_occ.xy = prt_occlusion(gl_VertexID + u_vertex_offset);
+        if (u_use_volume) {
+            vec3 n_obj = normalize(in_normal);
+            v_occ.zw = vec2(volume_visibility(in_position, n_obj),
+                            volume_visibility(in_position, -n_obj));
+        }
     }
 #endif
     v_view_depth = -(u_view * wp).z;

@@ -46,3 +46,20 @@ vec2 schlick_two_layer(vec3 n, vec3 t, vec3 v, vec3 l, float r, float p, float f
     float low = (1.0 - schlick_fresnel(f0, nv)) * (1.0 - schlick_fresnel(f0, nl)) / PI;
     return vec2(top, low);
 }
+
+// --- the top layer under the SH sky (indirect term; mirrored by render/schlick.py `indirect`) --
+// u_top_lut: (A_spec, A_diff) directional albedos of the top layer's microfacet and (1 − GG)/π
+// parts at n·v = (i / (TOP_LUT_SIZE − 1))², per material (schlick.top_lut, by quadrature:
+// no closed form); looked up linearly at sqrt(n·v).
+#define TOP_LUT_SIZE 32
+uniform vec2 u_top_lut[TOP_LUT_SIZE];
+
+vec2 schlick_top_albedo(float nv) {
+    float x = sqrt(clamp(nv, 0.0, 1.0)) * float(TOP_LUT_SIZE - 1);
+    int i = min(int(x), TOP_LUT_SIZE - 2);
+    return mix(u_top_lut[i], u_top_lut[i + 1], x - float(i));
+}
+
+// F̄ = f0 + (1 − f0)/21: the cosine-weighted mean of F(n·l), what the top layer keeps from
+// light entering the lower layer from a diffuse sky
+float schlick_mean_fresnel(float f0) { return f0 + (1.0 - f0) / 21.0; }
