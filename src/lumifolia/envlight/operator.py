@@ -43,6 +43,7 @@ from lumifolia.scene.types import Scene
 # Columns of each sun direction's transmittance grid (the bake's own grid has up to 250k):
 # 16 × fewer, so S grids cost about what two of the bake's cost. docs/relight.md: error.
 GRID_COLUMNS = 16_384
+GRID_LAYERS = 16
 DEFAULT_MEMBERS = 4
 IRR_N2 = 9  # the bounce uses the sky's irradiance from bands l ≤ 2 (local.py)
 _FLOATS_PER_CHUNK = 1 << 22  # rays × channels held by one march (16 MB of float32)
@@ -101,13 +102,17 @@ class _Shader:
 
 
 def sun_grids(
-    occ: OcclusionScene, scene: Scene, sun_dirs: np.ndarray, columns: int = GRID_COLUMNS
+    occ: OcclusionScene,
+    scene: Scene,
+    sun_dirs: np.ndarray,
+    columns: int = GRID_COLUMNS,
+    layers: int = GRID_LAYERS,
 ) -> tuple[SunGrid | None, np.ndarray | None]:
     """One transmittance grid per stored sun direction, sharing one geometry: (the first
     grid (for its geometry), values (S, nl, nz, nx))."""
     if not len(sun_dirs):
         return None, None
-    grids = [SunGrid(occ, scene, d, max_columns=columns) for d in sun_dirs]
+    grids = [SunGrid(occ, scene, d, max_columns=columns, max_layers=layers) for d in sun_dirs]
     return grids[0], np.stack([g.values for g in grids])
 
 
@@ -121,6 +126,7 @@ def cluster_operator_pass(
     members: int = DEFAULT_MEMBERS,
     sun_directions: SunDirections | None = None,
     grid_columns: int = GRID_COLUMNS,
+    grid_layers: int = GRID_LAYERS,
     threads: int | None = None,
     progress: bool = False,
 ) -> dict:
@@ -133,7 +139,7 @@ def cluster_operator_pass(
     sdirs = sd.directions()
     n2 = order * order
     n_in = max(n2, IRR_N2)
-    grid, values = sun_grids(occ, scene, sdirs, grid_columns)
+    grid, values = sun_grids(occ, scene, sdirs, grid_columns, grid_layers)
     t_grid = time.perf_counter() - t0
     shader = _Shader(n2, grid, values, sdirs)
     w = shader.width
@@ -209,6 +215,7 @@ def cluster_operator_pass(
         "members_per_cluster": int(members),
         "sun_directions": int(len(sdirs)),
         "sun_grid_columns": int(grid.nx * grid.nz) if grid is not None else 0,
+        "sun_grid_layers": int(grid.nl) if grid is not None else 0,
         "seconds_sun_grids": t_grid,
         "seconds": time.perf_counter() - t0,
     }

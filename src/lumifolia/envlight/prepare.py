@@ -361,10 +361,12 @@ def scene_lighting_part(
         stats = json.loads(str(data["stats"]))
         if not relight:
             return LightingPart(env_sh, stats, True, files)
-        if "relight_key" in data:
-            rkey = str(data["relight_key"])
+        if "cluster_digest" in data:
+            rkey = relight_key(
+                scene, proxies, order, n_dirs, mode, k, str(data["cluster_digest"]), **rsettings
+            )
             rpath = root / f"relight-{rkey[:32]}.npz"
-            rd = _load_relight(rpath, rkey) if use_cache else None
+            rd = _load_relight(rpath, rkey)
             if rd is not None:
                 return LightingPart(env_sh, stats, True, [*files, rpath], rd)
         # no (or a damaged) operator for this entry: the clustering is recomputed below
@@ -382,9 +384,9 @@ def scene_lighting_part(
         use_cache=use_cache,
         shared=shared,
     )
-    rd, rpath, rkey = None, None, None
+    rd, rpath, digest = None, None, None
     if relight:
-        rd, rcached, rpath, rkey = build_relight(
+        rd, rcached, rpath, digest = build_relight(
             scene,
             proxies,
             r.clustering,
@@ -401,7 +403,7 @@ def scene_lighting_part(
         )
         files.append(rpath)
     if use_cache:
-        extra = {"relight_key": np.array(rkey)} if rkey is not None else {}
+        extra = {"cluster_digest": np.array(digest)} if digest is not None else {}
         atomic_save_npz(
             path,
             env=r.reconstructed.astype(np.float32),
@@ -463,32 +465,22 @@ def build_relight(
     grid_columns: int = GRID_COLUMNS,
 ) -> tuple[RelightData, bool, Path, str]:
     """The relighting operator of a clustered bake: (data, whether from the cache, its file,
-    its key). The key holds the geometry, the settings and the clustering — not the sky, so
-    every sky a bake is relit to uses the same file."""
+    the clustering's digest). The file's key (:func:`relight_key`) holds the geometry, the
+    settings and the clustering — not the sky, so every sky a bake is relit to uses the same
+    file."""
     sd = sun_directions or SunDirections()
     idx, w = interpolation_tables(clustering, positions, k)
-    rs = {
-        "version": RELIGHT_VERSION,
-        "order": order,
-        "n_dirs": n_dirs,
-        "mode": mode,
-        "k": k,
-        "members": members,
-        "elevations": list(sd.elevations),
-        "n_azimuth": sd.n_azimuth,
-        "grid_columns": grid_columns,
-    }
-    h = Hasher().add_json(scene_hash(scene, proxies, rs, sky=False))
-    h.add_array(np.asarray(clustering.labels, np.int64)).add_array(idx).add_array(w)
+    h = Hasher().add_array(np.asarray(clustering.labels, np.int64)).add_array(idx).add_array(w)
     if clustering.high is not None:
         h.add_array(np.asarray(clustering.high_of_cluster, np.int64))
         h.add_json(clustering.low_order)
-    key = h.hexdigest()
+    digest = h.hexdigest()
+    key = relight_key(scene, proxies, order, n_dirs, mode, k, digest, members, sd, grid_columns)
     path = Path(root) / f"relight-{key[:32]}.npz"
     if use_cache:
         rd = _load_relight(path, key)
         if rd is not None:
-            return rd, True, path, key
+            return rd, True, path, digest
     occ = occ if occ is not None and occ.mode == mode else OcclusionScene(scene, proxies, mode)
     op = cluster_operator_pass(
         occ,
@@ -519,7 +511,37 @@ def build_relight(
     rd.stats["bytes"] = rd.nbytes()
     if use_cache:
         atomic_save_npz(path, **rd.to_arrays(), hash=np.array(key))
-    return rd, False, path, key
+    return rd, False, path, digest
+
+
+def relight_key(
+    scene: Scene,
+    proxies: dict[str, CrownProxy],
+    order: int,
+    n_dirs: int,
+    mode: str,
+    k: int,
+    cluster_digest: str,
+    members: int = DEFAULT_MEMBERS,
+    sun_directions: SunDirections | None = None,
+    grid_columns: int = GRID_COLUMNS,
+) -> str:
+    """The operator file's key: geometry (not the sky), settings, and the clustering's
+    digest (labels, interpolation tables; kept in the lighting cache entry)."""
+    sd = sun_directions or SunDirections()
+    rs = {
+        "version": RELIGHT_VERSION,
+        "order": order,
+        "n_dirs": n_dirs,
+        "mode": mode,
+        "k": k,
+        "members": members,
+        "elevations": list(sd.elevations),
+        "n_azimuth": sd.n_azimuth,
+        "grid_columns": grid_columns,
+        "clustering": cluster_digest,
+    }
+    return scene_hash(scene, proxies, rs, sky=False)
 
 
 def terrain_transfer(

@@ -30,6 +30,7 @@ class SunGrid:
         cell: float | None = None,
         chunk: int = 65536,
         max_columns: int = MAX_COLUMNS,
+        max_layers: int = 16,
     ):
         self.terrain = scene.terrain
         c, a, b = occ.center, occ.a, occ.b
@@ -52,7 +53,7 @@ class SunGrid:
         self.lo = lo
         self.nx = int(np.ceil(span[0] / cell)) + 1
         self.nz = int(np.ceil(span[1] / cell)) + 1
-        self.nl = int(np.clip(np.ceil(top / 1.0), 2, 16))
+        self.nl = int(np.clip(np.ceil(top / 1.0), 2, max_layers))
         self.dh = max(top / (self.nl - 1), 0.25)
         self.h0 = 0.1
         gx = lo[0] + np.arange(self.nx) * cell
