@@ -27,7 +27,8 @@ def test_cameras_frame_the_bounding_sphere():
 
 def test_levels_of_the_standin_tree_against_level0(gl_ctx):
     # The stand-in tree (cut-out leaves, draft PRT), 16 views at 96², every level.
-    # Measured (llvmpipe): level 1 luminance 1.02 / coverage 0.93, impostor 1.02 / 0.88.
+    # Measured (llvmpipe): level 1 luminance 1.01 / coverage 0.93, impostor 0.98 / 0.88 (the
+    # luminance of the whole frame over the covered pixels; 1.02 / 1.02 with the old measure).
     # The goal is 3 % (issue 12); these bounds hold what is reached today.
     h = Harness(gl_ctx, scene_with(np.zeros((1, 3)), terrain=False), prt=True, impostor_px=64)
     r = FrameRenderer(gl_ctx)

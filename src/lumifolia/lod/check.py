@@ -68,6 +68,8 @@ def measure_levels(renderer, baked, size: int, settings=None, progress: bool = F
     from lumifolia.render.tonemap import exposure_scale, tonemap
 
     base = settings or RenderSettings(msaa=4, sky=False)
+    if base.sky:
+        raise LumifoliaError("lod check: draw without the sky (its light would count as plant)")
     gpu = renderer.prepare(baked)
     sp = gpu.species[0]
     c = sp.center
@@ -83,14 +85,21 @@ def measure_levels(renderer, baked, size: int, settings=None, progress: bool = F
         frames.append(views)
         if progress:
             print(f"lod check: level {level} drawn", file=sys.stderr)
-    ref_lum = sum(float((h[m] @ LUMA).sum()) for h, m in frames[0])
+    # The plant's mean luminance is the whole frame's light (the background is black: no sky,
+    # no terrain) over the covered area. The covered area is the count of pixels whose level
+    # code says plant: the code is resolved from one sample per pixel (an integer target), an
+    # unbiased point sample of coverage. Summing the colour over those pixels alone, as before,
+    # averaged edge pixels' background share into the plant: many small leaves (level 0) have
+    # more partly covered pixels than fewer larger ones (level 1) or the alpha-tested impostor,
+    # which read 6–10 % too bright against level 0 for that reason alone (shrub, 8 views).
+    ref_lum = sum(float((h @ LUMA).sum()) for h, _ in frames[0])
     ref_cov = sum(int(m.sum()) for _, m in frames[0])
     if ref_cov == 0:
         raise LumifoliaError("lod check: the plant covers no pixel at level 0")
     exposure = exposure_scale(np.concatenate([h for h, _ in frames[0]]))
     out = []
     for level, views in enumerate(frames):
-        lum = sum(float((h[m] @ LUMA).sum()) for h, m in views)
+        lum = sum(float((h @ LUMA).sum()) for h, _ in views)
         cov = sum(int(m.sum()) for _, m in views)
         flips = []
         for (h, _), (h0, _) in zip(views, frames[0], strict=True):
