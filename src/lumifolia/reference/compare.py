@@ -44,7 +44,11 @@ def default_renderer(
     try:
         # the reference has no aerial perspective and no ground detail maps: ours neither,
         # unless asked for (--set aerial=true / ground_detail=true)
-        rs = RenderSettings(mode=mode, **{"aerial": False, "ground_detail": False, **settings})
+        # the glossy top layer in the indirect term (issue 13.3) on: the reference has it
+        rs = RenderSettings(
+            mode=mode,
+            **{"aerial": False, "ground_detail": False, "glossy_indirect": True, **settings},
+        )
     except TypeError as exc:
         raise LumifoliaError(f"unknown render setting: {exc}") from exc
     r = frame_renderer()
@@ -175,6 +179,10 @@ def compare(
         baked = bake(scene, bake_settings or BakeSettings(), progress=progress, cache_dir=cache_dir)
     elif baked.scene is not scene:
         raise LumifoliaError("compare: the BakedScene given is not of this scene")
+    if renderer is None and (render_settings or {}).get("crown_volume", True):
+        from lumifolia.bake.volume_part import add_volumes
+
+        baked = add_volumes(baked, cache_dir=cache_dir, progress=progress)
     t_baked = time.perf_counter()
     if renderer is None:
         extra = dict(render_settings or {})
@@ -251,6 +259,8 @@ def compare(
         result[f"ssim_{mode}"] = m["ssim"]
         for region, ratio in m["ratios"].items():
             result[f"{region}_luminance_ratio_{mode}"] = ratio
+        for part, ratio in M.split_luminance_ratios(images[mode], ref.image, mask).items():
+            result[f"{part}_luminance_ratio_{mode}"] = ratio
         panels.append((mode, M.tonemap_ldr(images[mode], exposure), m["flip_map"]))
         flip_maps[mode] = m["flip_map"]
     level_img, result["level_source"] = _level_image(

@@ -113,3 +113,34 @@ def luminance_ratios(
         t = region_luminance(test, mask, code)
         out[name] = t / r if r == r and r > 0 else float("nan")
     return out
+
+
+def split_luminance_ratios(
+    test: np.ndarray, ref: np.ndarray, mask: np.ndarray, leaf_code: int = 1, ground_code: int = 3
+) -> dict[str, float]:
+    """The contrast split of docs/reference.md (issue 13): ours / reference mean luminance over
+    the leaf pixels in the darker half and in the brightest tenth by *reference* luminance
+    (``leaf_dark_half``, ``leaf_bright_tenth``), and over the ground pixels below / above 0.6×
+    the reference's median ground luminance (``ground_shadow``, ``ground_open``)."""
+    lt, lr = luminance(test), luminance(ref)
+    out: dict[str, float] = {}
+
+    def ratio(sel: np.ndarray) -> float:
+        r = float(lr[sel].sum())
+        return float(lt[sel].sum()) / r if sel.any() and r > 0 else float("nan")
+
+    leaf = np.asarray(mask) == leaf_code
+    if leaf.any():
+        q50, q90 = np.quantile(lr[leaf], [0.5, 0.9])
+        out["leaf_dark_half"] = ratio(leaf & (lr <= q50))
+        out["leaf_bright_tenth"] = ratio(leaf & (lr >= q90))
+    else:
+        out["leaf_dark_half"] = out["leaf_bright_tenth"] = float("nan")
+    ground = np.asarray(mask) == ground_code
+    if ground.any():
+        cut = 0.6 * float(np.median(lr[ground]))
+        out["ground_shadow"] = ratio(ground & (lr < cut))
+        out["ground_open"] = ratio(ground & (lr >= cut))
+    else:
+        out["ground_shadow"] = out["ground_open"] = float("nan")
+    return out
