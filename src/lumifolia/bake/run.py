@@ -41,9 +41,9 @@ from lumifolia.scene.types import Scene
 # four copies of its (n², 3) float64 SH vector (local, features, cluster map, interpolated).
 ENV_SAMPLE_BYTES = 128 * 3 * 8
 ENV_COPIES = 4
-# tiled lighting: receiver and member indices (int64, members ≈ 1.7× receivers with a 30 m
+# tiled lighting: receiver and member indices (int64, members ≈ 2.25× receivers with a 50 m
 # halo on 200 m tiles) and the member transforms of the plan (float32 4×4)
-TILE_PLAN_BYTES = 8 * 3 + 64 * 2
+TILE_PLAN_BYTES = 8 * 4 + 64 * 3
 TILE_INSTANCES_MAX = 40_000  # a dense tile's receivers (meadow_1m: ~10k)
 
 

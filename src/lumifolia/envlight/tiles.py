@@ -52,7 +52,11 @@ from lumifolia.scene.types import PlacedSpecies, Scene
 
 VERSION = "tiles-1"
 TILE_SIZE = 200.0  # metres; ~10k instances of meadow_1m's density per tile
-HALO = 30.0  # metres of neighbouring instances around a tile (docs/scaling.md measures it)
+# metres of neighbouring instances around a tile. Measured on the default meadow (100 m tiles
+# against the untiled environments, docs/scaling.md): irradiance error mean / p99 12.7 % /
+# 77 % with no halo, 1.9 / 12 % at 20 m, 1.1 / 8.1 % at 30 m, 0.39 / 3.5 % at 50 m — the
+# sampling noise of 128 directions is 3.6 / 8.1 %. 50 m: the tiling's error 10× below the noise.
+HALO = 50.0
 MIN_TILED_INSTANCES = 20_000
 
 
