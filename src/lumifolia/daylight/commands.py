@@ -63,6 +63,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     a.add_argument("--display", choices=DISPLAY_TRANSFORMS, default=DEFAULT_DISPLAY)
     _place_options(a)
     add_json_flag(a)
+    _register_shadows(subparsers, add_json_flag, set_handler, float_in_range)
     set_handler(
         a,
         run_animate,
@@ -71,6 +72,117 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             f"{r['per_frame_ms']:.0f} ms a frame) in {r['seconds']:.1f} s"
         ),
     )
+
+
+def _register_shadows(subparsers, add_json_flag, set_handler, float_in_range) -> None:
+    from lumifolia.daylight.shadow_study import OCCLUDERS
+
+    s = subparsers.add_parser(
+        "shadows",
+        help="shadow study: hours of direct sun per ground point (PNG map, GeoTIFF)",
+        description=(
+            "Hours of direct sun per ground point of SCENE's terrain on --date within --hours "
+            "(local civil time at the scene's place), traced with Embree through the terrain "
+            "and the plants. Writes a colour map with a colour bar, and a GeoTIFF of the hours "
+            "when the terrain is georeferenced."
+        ),
+    )
+    s.add_argument("scene", nargs="?", help="scene file or shipped name (default: meadow)")
+    s.add_argument("--date", required=True, help="ISO date, e.g. 2026-12-21")
+    s.add_argument("--hours", default="8-18", help="local window, e.g. 8-18 or 7:30-16:45")
+    s.add_argument("--step", default="15min", help="time step, e.g. 15min, 1h, 90s")
+    s.add_argument(
+        "--cell",
+        type=float_in_range(1e-3, None),
+        help="grid cell in metres (default: 256 cells along the longer side, at least the "
+        "terrain's spacing)",
+    )
+    s.add_argument(
+        "--occluders",
+        choices=OCCLUDERS,
+        default="auto",
+        help="full: every plant triangle, alpha-tested; proxy: crown proxies; terrain: "
+        "plants ignored; auto: full up to 3M triangles",
+    )
+    s.add_argument("--out", default="study.png", help="colour map (.png)")
+    s.add_argument(
+        "--geotiff",
+        help="GeoTIFF of the hours (default: --out with .tif when the terrain is georeferenced)",
+    )
+    s.add_argument("--no-geotiff", action="store_true", help="write no GeoTIFF")
+    _place_options(s)
+    add_json_flag(s)
+    set_handler(
+        s,
+        run_shadows,
+        lambda r: (
+            f"wrote {r['out']}"
+            + (f" and {r['geotiff']}" if r["geotiff"] else "")
+            + f": {r['grid'][0]}×{r['grid'][1]} points, sun hours min {r['min_sun_hours']:.2f} "
+            f"mean {r['mean_sun_hours']:.2f} max {r['max_sun_hours']:.2f} "
+            f"(sun up {r['sun_up_hours']:.2f} h) in {r['seconds']:.1f} s"
+        ),
+    )
+
+
+def run_shadows(args: argparse.Namespace) -> dict:
+    import numpy as np
+
+    from lumifolia.cache import ensure_writable_dir
+    from lumifolia.daylight.clock import parse_date, parse_hours, parse_step
+    from lumifolia.daylight.place import scene_place
+    from lumifolia.daylight.shadow_study import shadow_study
+    from lumifolia.daylight.study_out import write_geotiff, write_png
+
+    out = Path(args.out)
+    if out.suffix.lower() != ".png":
+        raise LumifoliaError(f"--out {out}: the colour map is a .png")
+    if args.geotiff and args.no_geotiff:
+        raise LumifoliaError("give --geotiff or --no-geotiff, not both")
+    if args.geotiff and Path(args.geotiff).suffix.lower() not in (".tif", ".tiff"):
+        raise LumifoliaError(f"--geotiff {args.geotiff}: must end in .tif or .tiff")
+    day = parse_date(args.date)
+    window = parse_hours(args.hours)
+    step = parse_step(args.step)
+    t0 = time.perf_counter()
+    scene = load(args.scene)
+    place = scene_place(scene, args.latitude, args.longitude)
+    geo = scene.terrain.geo if scene.terrain is not None else None
+    tif = None
+    if not args.no_geotiff and (args.geotiff or geo is not None):
+        if geo is None:
+            raise LumifoliaError(
+                f"--geotiff: scene {scene.name!r}'s terrain is not georeferenced (no CRS)"
+            )
+        tif = Path(args.geotiff) if args.geotiff else out.with_suffix(".tif")
+        ensure_writable_dir(tif.parent, "output folder")
+    study = shadow_study(scene, place, day, window, step, cell=args.cell, occluders=args.occluders)
+    write_png(out, study, place, geo)
+    if tif is not None:
+        write_geotiff(tif, study, geo)
+    h = study.hours
+    return {
+        "out": str(out),
+        "geotiff": None if tif is None else str(tif),
+        "grid": [int(h.shape[0]), int(h.shape[1])],
+        "cell_m": round(study.cell, 4),
+        "date": day.isoformat(),
+        "hours": args.hours,
+        "window_hours": round(window[1] - window[0], 4),
+        "step_minutes": round(step.total_seconds() / 60.0, 4),
+        "steps": len(study.times),
+        "sun_up_hours": round(study.sun_up_hours, 4),
+        "min_sun_hours": round(float(h.min()), 4),
+        "mean_sun_hours": round(float(h.mean()), 4),
+        "max_sun_hours": round(float(h.max()), 4),
+        "occluders": study.occluders,
+        "place": place.as_dict(),
+        "scene": scene.name,
+        "seconds": round(time.perf_counter() - t0, 3),
+        "trace_seconds": round(study.seconds["trace"], 3),
+        "timezone": place.timezone,
+        "sun_elevation_max_deg": round(float(np.max(study.elevation_deg)), 4),
+    }
 
 
 def load(spec: str | None):
