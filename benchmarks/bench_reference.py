@@ -2,6 +2,7 @@
 
     python benchmarks/bench_reference.py [SCENE ...] [--width 320 --height 240 --spp 32]
     python benchmarks/bench_reference.py --compare [SCENE] [--spp 64]
+    python benchmarks/bench_reference.py --frame-cost [SCENE ...] [--width 320 --height 240]
 
 SCENE: a comparison scene name (backlit-shrub, front-tree, stand, tiny), a scene file, or
 "default" (the default meadow). Prints one JSON line per scene; the numbers go into
@@ -10,6 +11,11 @@ docs/benchmarks.md ("Reference") by hand. Measured, not asserted.
 --compare: ``lumifolia compare`` end to end from a cold cache (a fresh temporary folder):
 wall seconds of the bake (per part), the reference, our two renders and the total, with the
 load average before and after (the machine is shared: wall time depends on the load).
+
+--frame-cost (issue 13 goal: full ≤ 1.5 × baseline): the scene baked (draft, cached) with
+its crown volumes, then frames of baseline, the paper's full model (glossy_indirect and
+crown_volume off), + glossy, + glossy + volume, interleaved round by round so the load hits
+all alike; median ms per frame (render + read back) and the ratios to baseline.
 """
 
 from __future__ import annotations
@@ -110,16 +116,68 @@ def bench_compare(name: str, width: int, height: int, spp: int, quality: str) ->
     }
 
 
+FRAME_VARIANTS = {
+    "baseline": {"mode": "baseline"},
+    "full_paper": {"mode": "full", "glossy_indirect": False, "crown_volume": False},
+    "full_glossy": {"mode": "full", "glossy_indirect": True, "crown_volume": False},
+    "full_glossy_volume": {"mode": "full", "glossy_indirect": True, "crown_volume": True},
+}
+
+
+def bench_frame_cost(name: str, width: int, height: int, rounds: int = 7) -> dict:
+    from lumifolia.bake import bake
+    from lumifolia.bake.volume_part import add_volumes
+    from lumifolia.baked import BakeSettings
+    from lumifolia.reference.commands import load_compare_scene
+    from lumifolia.reference.mitsuba_export import resolve_camera
+    from lumifolia.render import RenderSettings
+    from lumifolia.render.frame import FrameRenderer
+
+    scene = load_compare_scene(None if name == "default" else name)
+    cam = resolve_camera(scene, None)
+    baked = add_volumes(bake(scene, BakeSettings.draft(), progress=False), progress=False)
+    r = FrameRenderer()
+    load0 = open("/proc/loadavg").read().split()[:3]
+    times: dict[str, list[float]] = {k: [] for k in FRAME_VARIANTS}
+    try:
+        for v in FRAME_VARIANTS.values():  # warm-up: shader compiles, uploads
+            r.render(baked, cam, width, height, RenderSettings(**v))
+        for _ in range(rounds):
+            for k, v in FRAME_VARIANTS.items():
+                t = time.perf_counter()
+                r.render(baked, cam, width, height, RenderSettings(**v))
+                times[k].append((time.perf_counter() - t) * 1000.0)
+    finally:
+        r.release()
+    med = {k: float(np.median(x)) for k, x in times.items()}
+    return {
+        "scene": name,
+        "width": width,
+        "height": height,
+        "rounds": rounds,
+        "ms_median": med,
+        "ratio_to_baseline": {k: med[k] / med["baseline"] for k in med},
+        "load_before": load0,
+        "load_after": open("/proc/loadavg").read().split()[:3],
+        "machine": platform.node(),
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("scenes", nargs="*", default=["default"])
     ap.add_argument("--compare", action="store_true", help="time lumifolia compare end to end")
+    ap.add_argument("--frame-cost", action="store_true", help="ms per frame, full vs baseline")
     ap.add_argument("--quality", choices=["draft", "final"], default="draft")
     ap.add_argument("--width", type=int, default=320)
     ap.add_argument("--height", type=int, default=240)
     ap.add_argument("--spp", type=int, default=32)
     ap.add_argument("--spp-per-pass", type=int, default=16)
     a = ap.parse_args()
+    if a.frame_cost:
+        for name in a.scenes:
+            print(json.dumps(bench_frame_cost(name, a.width, a.height)), flush=True)
+        return
     if a.compare:
         for name in a.scenes:
             print(json.dumps(bench_compare(name, a.width, a.height, a.spp, a.quality)), flush=True)

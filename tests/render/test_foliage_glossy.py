@@ -170,3 +170,39 @@ def test_occluded_side_dims_the_glossy_lobe(renderer):
     e = 0.4 * sh.irradiance(env, n[None])[0]
     want = S.indirect(n, v, model.parts[0].material.base_color, env, e, 0.4, 0.15, 0.035)
     np.testing.assert_allclose(px.reshape(-1, 3).mean(0), want, rtol=0.015)
+
+
+def test_glossy_indirect_at_every_level(gl_ctx):
+    """Level 0, level 1 and the impostor under a constant sky L with the glossy term: the
+    model's directional albedo × L (constant sky: schlick.indirect is exact), levels 0/1 within
+    1 %, the impostor within 3 % (8-bit atlas, the occlusion from its irradiance ratio)."""
+    from baking import baked_scene
+    from render_standins import constant_sky
+
+    from lumifolia.lod.check import forced
+    from lumifolia.materials import Material, SchlickParams
+    from lumifolia.render.frame import FrameRenderer
+
+    albedo = np.array([0.2, 0.5, 0.8])
+    radiance = np.array([1.5, 1.0, 0.5])
+    mat = Material(
+        name="grey", kind="other", base_color=albedo.astype(np.float32),
+        schlick=SchlickParams(roughness=0.3, f0=0.04),
+    )  # fmt: skip
+    model = PlantModel(name="plane", parts=[quad_part(mat, normal=(0, 0, 1), size=2.0)])
+    eye = np.array([0.0, 0.0, 4.0])
+    scene = single_model_scene(model, constant_sky(radiance), look_camera(eye, (0, 0, 0)))
+    baked = baked_scene(scene, {model.name: unoccluded_transfer(model)}, levels=True, ctx=gl_ctx)
+    env = _constant_env(1.0)
+    want = S.indirect(np.array([0, 0, 1.0]), eye, albedo, env, np.full(3, np.pi), 1.0, 0.3, 0.04)
+    assert np.all(np.abs(want / albedo - 1.0) > 0.02)  # differs from the diffuse-only ρL
+    settings = RenderSettings(msaa=1, sky=False, shadows=False, glossy_indirect=True)
+    fr = FrameRenderer(gl_ctx)
+    try:
+        for level, tol in ((0, 1e-2), (1, 1e-2), (2, 3e-2)):
+            hdr = fr.render(baked, scene.cameras["main"], 64, 48, settings.with_(lod=forced(level)))
+            assert set(np.unique(fr.level_image()[18:30, 26:38])) == {level}
+            centre = hdr[18:30, 26:38].reshape(-1, 3).mean(axis=0)
+            np.testing.assert_allclose(centre, want * radiance, rtol=tol, err_msg=f"level {level}")
+    finally:
+        fr.release()
