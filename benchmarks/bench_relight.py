@@ -1,7 +1,7 @@
 """Relight a bake under new skies vs a fresh bake of the lighting part, side by side (issue 17).
 
     python benchmarks/bench_relight.py [--scene meadow_100k] [--skies all|captured|physical|N,..]
-        [--cache DIR] [--members 4] [--json]
+        [--cache DIR] [--members 8] [--json]
 
 For the scene: the lighting part under the scene's own sky (cold cache: local environments,
 clustering) and the relighting operator (envlight/operator.py), both timed; then for every
@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scene", default="meadow_100k")
     ap.add_argument("--skies", default="all")
     ap.add_argument("--cache", default="/tmp/bench_relight_cache")
-    ap.add_argument("--members", type=int, default=4)
+    ap.add_argument("--members", type=int, default=8)
     ap.add_argument("--order", type=int, default=5)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)

@@ -54,7 +54,7 @@ class BakeSettings:
     impostor_grid: int = 8
     impostor_px: int = 128
     relight: bool = True
-    relight_members: int = 4
+    relight_members: int = 8
 
     @classmethod
     def draft(cls, **changes) -> BakeSettings:

@@ -138,7 +138,7 @@ def test_new_captured_sky_at_a_stored_sun_direction(stand, shared_data, name):
     assert np.abs(baked - relit).max() > 0.05 * np.abs(relit).max()
 
 
-@pytest.mark.parametrize("elev,azim", [(30.0, 75.0), (8.0, 200.0), (70.0, 330.0)])
+@pytest.mark.parametrize("elev,azim", [(30.0, 75.0), (10.0, 200.0), (62.0, 330.0)])
 def test_sun_between_stored_directions(stand, shared_data, elev, azim):
     """A sun between the stored directions: the blend of its neighbours against a fresh run
     with a sun grid for exactly that direction — within 1 % mean, 3 % max irradiance here
@@ -160,7 +160,7 @@ def test_sun_between_stored_directions(stand, shared_data, elev, azim):
 def test_sun_weights():
     sd = SunDirections()
     dirs = sd.directions()
-    assert len(dirs) == sd.count == 31
+    assert len(dirs) == sd.count == 57
     np.testing.assert_allclose(np.linalg.norm(dirs, axis=1), 1.0)
     for i, d in enumerate(dirs):  # a stored direction is its own blend
         w = sd.weights(d)
@@ -176,7 +176,7 @@ def test_sun_weights():
         cosang = m @ v / np.linalg.norm(m) / np.linalg.norm(v)
         assert cosang > np.cos(np.radians(32))
     low = sd.weights([1.0, np.sin(np.radians(2.0)), 0.0])
-    assert low.sum() == pytest.approx(np.sin(np.radians(2)) / np.sin(np.radians(4)), rel=1e-3)
+    assert low.sum() == pytest.approx(np.sin(np.radians(2)) / np.sin(np.radians(3)), rel=1e-3)
     assert sd.weights([0.0, -0.1, 1.0]).sum() == 0.0
 
 

@@ -40,11 +40,14 @@ from lumifolia.envlight.sundirs import SunDirections
 from lumifolia.envlight.sungrid import SunGrid
 from lumifolia.scene.types import Scene
 
-# Columns of each sun direction's transmittance grid (the bake's own grid has up to 250k):
-# 16 × fewer, so S grids cost about what two of the bake's cost. docs/relight.md: error.
-GRID_COLUMNS = 16_384
-GRID_LAYERS = 16
-DEFAULT_MEMBERS = 4
+# Columns and layers of each sun direction's transmittance grid (the bake's own grid has up
+# to 250k × 16): 61 × and 2 × fewer, so the S grids together cost about one of the bake's;
+# docs/relight.md: 16k × 16 changed the error by < 0.1 % on the default meadow.
+GRID_COLUMNS = 4096
+GRID_LAYERS = 8
+# docs/relight.md: 2 → 4 → all members per cluster took the meadow's error from 1.25 % to
+# 0.64 % to 0.28 % (mean, the baked sky); 8 keeps the pass under one lighting run at 100k.
+DEFAULT_MEMBERS = 8
 IRR_N2 = 9  # the bounce uses the sky's irradiance from bands l ≤ 2 (local.py)
 _FLOATS_PER_CHUNK = 1 << 22  # rays × channels held by one march (16 MB of float32)
 

@@ -16,9 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# degrees; denser near the horizon, where the cosine and the shadows change fastest
-DEFAULT_ELEVATIONS = (4.0, 12.0, 24.0, 40.0, 60.0)
-DEFAULT_AZIMUTHS = 6
+# degrees; denser near the horizon, where the cosine and the shadows (terrain's above all)
+# change fastest: 7 rings × 8 azimuths + the zenith = 57 directions (docs/relight.md measured
+# 5 × 6, 5 × 12 and 7 × 12 on the default meadow)
+DEFAULT_ELEVATIONS = (3.0, 8.0, 15.0, 24.0, 35.0, 50.0, 70.0)
+DEFAULT_AZIMUTHS = 8
 
 
 @dataclass(frozen=True)
