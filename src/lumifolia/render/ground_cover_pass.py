@@ -1,4 +1,5 @@
-"""The ground beyond the bake: the far skirt and the horizon plane (issue 14 item 5).
+"""The ground beyond the bake: the far skirt and the horizon plane (issue 14 item 5), and
+the dense ground cover near the viewer (item 3, render/ground_cover.py).
 
 Drawn after the forward pass, before the sky: the skirt (:func:`lumifolia.ground.skirt.
 build_skirt`) through the forward pass's own TERRAIN program (ground material, sun,
@@ -12,8 +13,6 @@ Also holds the adapter that gives the terrain's GPU vertices the land-cover clas
 
 from __future__ import annotations
 
-from types import SimpleNamespace
-
 import moderngl
 import numpy as np
 
@@ -21,6 +20,7 @@ from lumifolia.errors import LumifoliaError
 from lumifolia.ground.skirt import Skirt, build_skirt
 from lumifolia.render.cascades import Cascade
 from lumifolia.render.forward_pass import FrameLights, Programs, draw_terrain
+from lumifolia.render.ground_cover import GroundCoverGPU
 from lumifolia.render.resources import TerrainGPU
 from lumifolia.render.scene_gpu import SceneGPU
 from lumifolia.render.settings import RenderSettings
@@ -47,6 +47,18 @@ def set_terrain_weights(tg: TerrainGPU, weights: np.ndarray) -> None:
     tg.vbo.write(data.tobytes())
 
 
+class _SkirtView:
+    """The SceneGPU as draw_terrain sees it, with the skirt in the terrain's place (its
+    environment and identity-instance stream are the terrain's: open sky, no transform)."""
+
+    def __init__(self, gpu: SceneGPU, skirt: TerrainGPU):
+        self._gpu = gpu
+        self.terrain = skirt
+
+    def __getattr__(self, name):
+        return getattr(self._gpu, name)
+
+
 class GroundPass:
     """Skirt + horizon plane for one SceneGPU (rebuilt when the scene changes)."""
 
@@ -57,6 +69,7 @@ class GroundPass:
         self._gpu: SceneGPU | None = None
         self._skirt: Skirt | None = None
         self._skirt_gpu: TerrainGPU | None = None
+        self._cover: GroundCoverGPU | None = None
 
     def prepare(self, gpu: SceneGPU) -> None:
         if self._gpu is gpu:
@@ -85,11 +98,12 @@ class GroundPass:
         settings: RenderSettings,
         white: moderngl.Texture,
     ) -> int:
-        """Draw the skirt into the bound HDR target; returns the triangles drawn."""
-        if not settings.skirt or settings.mode == "depth":
+        """Draw the skirt and the ground cover into the bound HDR target; returns the
+        triangles drawn."""
+        if settings.mode == "depth" or not (settings.skirt or settings.ground_cover):
             return 0
         self.prepare(gpu)
-        if self._skirt_gpu is None:
+        if gpu.terrain is None:
             return 0
         ctx = self.ctx
         ctx.enable(moderngl.DEPTH_TEST)
@@ -105,21 +119,32 @@ class GroundPass:
             for k, v in (aerial or {}).items():
                 set_uniform(prog, k, v)
 
-        # the skirt through the terrain's own draw: its env (open sky) and identity instance
-        view = SimpleNamespace(
-            terrain=self._skirt_gpu, terrain_env=gpu.terrain_env, terrain_stream=gpu.terrain_stream
-        )
-        ground = self.forward.ground() if settings.ground_detail else None
-        return draw_terrain(
-            ctx,
-            self.programs,
-            view,
-            white,
-            depth_only=False,
-            prt=settings.prt,
-            setup=setup,
-            ground=ground,
-        )
+        tris = 0
+        if settings.skirt and self._skirt_gpu is not None:
+            # the skirt through the terrain's own draw: its env (open sky), identity instance
+            view = _SkirtView(gpu, self._skirt_gpu)
+            ground = self.forward.ground() if settings.ground_detail else None
+            tris += draw_terrain(
+                ctx,
+                self.programs,
+                view,
+                white,
+                depth_only=False,
+                prt=settings.prt,
+                setup=setup,
+                ground=ground,
+            )
+        if settings.ground_cover:
+            if self._cover is None:
+                self._cover = GroundCoverGPU(ctx, gpu.baked)
+            tris += self._cover.draw(self.programs, gpu, lights, setup, white, settings.prt)
+        ctx.disable(moderngl.CULL_FACE)
+        return tris
+
+    @property
+    def cover(self) -> GroundCoverGPU | None:
+        """The ground cover of the current scene (None until a frame drew it)."""
+        return self._cover
 
     def horizon_uniforms(
         self, gpu: SceneGPU, lights: FrameLights, settings: RenderSettings
@@ -151,7 +176,10 @@ class GroundPass:
     def release(self) -> None:
         if self._skirt_gpu is not None:
             self._skirt_gpu.release()
+        if self._cover is not None:
+            self._cover.release()
         self._skirt_gpu = None
+        self._cover = None
         self._skirt = None
         self._gpu = None
 

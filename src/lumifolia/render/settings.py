@@ -66,6 +66,7 @@ class RenderSettings:
     aerial: bool = False
     ground_detail: bool = False
     skirt: bool = False  # ground to the horizon: far skirt + horizon plane (ground_cover_pass)
+    ground_cover: bool = False  # grass and herbs instanced near the eye (render/ground_cover.py)
     glossy_indirect: bool = False  # full: the top layer reflects the SH sky (13.3; compare: on)
     crown_volume: bool = True  # full: per-species occlusion volume on the PRT (issue 13.1)
 

@@ -1,0 +1,95 @@
+"""What the look costs (issue 14 "Measure"): ground cover and aerial perspective on the
+default meadow's frame, side by side in one run (measured, never asserted).
+
+    nice -n 5 .venv/bin/python benchmarks/bench_look.py [--scene meadow] [--width 640
+        --height 400] [--frames 5] [--msaa 4] [--json]
+
+One process, one FrameRenderer, one baked scene (the CLI's draft bake: cached after the
+first run), the scene's first camera. Cases (each: the CLI's still settings, ground detail
+and skirt on): ``base`` (no aerial, no ground cover), ``aerial``, ``cover``, ``both``. One
+warm-up frame per case, then the cases interleaved frame by frame (so the machine's load
+drifts into every case alike), each frame timed to the read-back (ctx.finish included).
+Median ms per case, ratios to ``base``, the cover's triangles and patches, the load
+average before and after. One JSON object on stdout; progress on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", default="meadow")
+    ap.add_argument("--width", type=int, default=640)
+    ap.add_argument("--height", type=int, default=400)
+    ap.add_argument("--frames", type=int, default=5)
+    ap.add_argument("--msaa", type=int, default=4)
+    ap.add_argument("--quality", choices=["draft", "final"], default="draft")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+
+    from lumifolia.bake import bake
+    from lumifolia.baked import BakeSettings
+    from lumifolia.render.frame import FrameRenderer
+    from lumifolia.render.settings import RenderSettings
+    from lumifolia.scene import load_scene, shipped_scene_path
+
+    load0 = os.getloadavg()
+    scene = load_scene(shipped_scene_path(args.scene))
+    bs = BakeSettings.draft() if args.quality == "draft" else BakeSettings()
+    t0 = time.perf_counter()
+    baked = bake(scene, bs, progress=True)
+    bake_s = time.perf_counter() - t0
+    fr = FrameRenderer()
+    cam = next(iter(scene.cameras.values()))
+    base = (RenderSettings.draft if args.quality == "draft" else RenderSettings)(
+        msaa=args.msaa, ground_detail=True, skirt=True
+    )
+    cases = {
+        "base": base,
+        "aerial": base.with_(aerial=True),
+        "cover": base.with_(ground_cover=True),
+        "both": base.with_(aerial=True, ground_cover=True),
+    }
+    times: dict[str, list[float]] = {k: [] for k in cases}
+    info: dict[str, dict] = {}
+    for name, rs in cases.items():  # warm-up: programs, uploads, the patches' PRT
+        fr.render(baked, cam, args.width, args.height, rs)
+        info[name] = {"triangles": fr.stats.triangles}
+        print(f"warm {name}", file=sys.stderr)
+    for k in range(args.frames):
+        for name, rs in cases.items():
+            t = time.perf_counter()
+            fr.render(baked, cam, args.width, args.height, rs)
+            times[name].append(time.perf_counter() - t)
+        print(f"frame {k + 1}/{args.frames}", file=sys.stderr)
+    cover = fr.ground.cover
+    med = {k: float(np.median(v)) * 1000.0 for k, v in times.items()}
+    out = {
+        "scene": args.scene,
+        "width": args.width,
+        "height": args.height,
+        "msaa": args.msaa,
+        "frames": args.frames,
+        "bake_seconds": bake_s,
+        "median_ms": med,
+        "ratio_to_base": {k: med[k] / med["base"] for k in med},
+        "triangles": {k: v["triangles"] for k, v in info.items()},
+        "cover_patches": None if cover is None else int(cover.last.matrices.shape[0]),
+        "loadavg_before": load0,
+        "loadavg_after": os.getloadavg(),
+    }
+    fr.release()
+    print(json.dumps(out, indent=None if args.json else 2))
+    return out
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,224 @@
+"""Dense ground cover near the viewer (issue 14 item 3)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from lumifolia.baked import BakedScene, BakeSettings
+from lumifolia.ground.classes import CLASS_INDEX
+from lumifolia.ground.cover import (
+    CoverSettings,
+    patch_model,
+    place_cover,
+)
+from lumifolia.render.frame import FrameRenderer
+from lumifolia.render.ground_cover import COVER_LEVEL, terrain_visibility
+from lumifolia.render.settings import RenderSettings
+from lumifolia.render.stage import ground_plane
+from lumifolia.scene.types import Camera, Scene
+from lumifolia.sky import skylight_from_image
+from lumifolia.sky.types import Sun
+
+W, H = 160, 120
+LUM = np.array([0.2126, 0.7152, 0.0722])
+
+
+def _flat(x, z):
+    return np.zeros_like(np.asarray(x, np.float64))
+
+
+def _no_slope(x, z):
+    return _flat(x, z), _flat(x, z)
+
+
+def _weights(name):
+    def f(x, z):
+        w = np.zeros((np.asarray(x).size, 4))
+        w[:, CLASS_INDEX[name]] = 1.0
+        return w
+
+    return f
+
+
+# --- patches and placement ----------------------------------------------------------------
+
+
+def test_patch_holds_its_blades_within_its_cell():
+    m = patch_model(0, blades=160, herbs=4)
+    p = m.parts[0]
+    assert p.material.kind == "leaf" and p.material.translucency > 0
+    blades = 160
+    assert p.n_triangles >= blades * 3  # 3 triangles a blade, plus the herbs
+    base = p.positions[p.positions[:, 1] < 1e-6]
+    # blade bases lie inside the 1 m cell (the tips lean out a little: tiles overlap)
+    assert np.abs(base[:, [0, 2]]).max() <= 0.5 + 0.06
+    assert 0.25 < p.positions[:, 1].max() < 0.45
+    # the normals are unit and the palette colours plausible leaf albedos (< 0.25 in green)
+    np.testing.assert_allclose(np.linalg.norm(p.normals, axis=1), 1.0, atol=1e-5)
+
+
+def test_no_patch_beyond_the_radius_and_the_fade_ends_there():
+    cs = CoverSettings(radius=12.0, fade_start=7.0)
+    eye = np.array([3.3, 1.6, -2.7])
+    p = place_cover(eye, cs, _flat, _no_slope, _weights("grass"))
+    c = p.matrices[:, :3, 3]
+    d = np.hypot(c[:, 0] - eye[0], c[:, 2] - eye[2])
+    assert d.max() < cs.radius
+    # grass everywhere, density 1: every cell within the radius holds a patch
+    assert p.matrices.shape[0] == pytest.approx(np.pi * cs.radius**2, rel=0.08)
+    np.testing.assert_array_equal(p.fade[d <= cs.fade_start], 1.0)
+    assert p.fade[d > cs.radius - 0.5].max() < 0.03  # smoothstep: 0.028 at 90 % of the band
+    order = np.argsort(d)
+    assert (np.diff(p.fade[order]) <= 1e-6).all()  # fades monotonically with distance
+
+
+def test_density_per_ground_class():
+    cs = CoverSettings(radius=40.0, density={"grass": 1.0, "soil": 0.15, "rock": 0.0})
+    eye = np.zeros(3)
+    n_grass = place_cover(eye, cs, _flat, _no_slope, _weights("grass")).matrices.shape[0]
+    n_soil = place_cover(eye, cs, _flat, _no_slope, _weights("soil")).matrices.shape[0]
+    n_rock = place_cover(eye, cs, _flat, _no_slope, _weights("rock")).matrices.shape[0]
+    assert n_soil / n_grass == pytest.approx(0.15, abs=0.02)
+    assert n_rock == 0
+    # blades per square metre where the cover is whole
+    blades = cs.blades * n_grass / (np.pi * cs.radius**2)
+    assert blades == pytest.approx(cs.blades, rel=0.08)
+
+
+def test_cells_keep_their_patch_as_the_eye_moves():
+    cs = CoverSettings()
+    a = place_cover(np.array([0.0, 1.6, 0.0]), cs, _flat, _no_slope, _weights("soil"))
+    b = place_cover(np.array([0.4, 1.6, -0.3]), cs, _flat, _no_slope, _weights("soil"))
+
+    def key(p):
+        c = p.matrices[:, :3, 3]
+        return {
+            (round(float(x), 3), round(float(z), 3)): (int(v), int(t))
+            for (x, _, z), v, t in zip(c, p.variant, p.turn)
+        }
+
+    ka, kb = key(a), key(b)
+    common = set(ka) & set(kb)
+    assert len(common) > 0.8 * len(ka)
+    assert all(ka[k] == kb[k] for k in common)  # same variant, same turn: nothing crawls
+
+
+def test_patches_follow_the_slope():
+    cs = CoverSettings(radius=5.0)
+
+    def tilted(x, z):
+        return 0.3 * np.asarray(x, np.float64)
+
+    def grad(x, z):
+        return np.full(np.asarray(x).shape, 0.3), np.zeros(np.asarray(x).shape)
+
+    p = place_cover(np.zeros(3), cs, tilted, grad, _weights("grass"))
+    m = p.matrices.astype(np.float64)
+    # a patch corner (0.5, 0, 0.5) lands on the plane y = 0.3 x
+    corner = m @ np.array([0.5, 0.0, 0.5, 1.0])
+    np.testing.assert_allclose(corner[:, 1], 0.3 * corner[:, 0], atol=1e-5)
+
+
+# --- rendered -----------------------------------------------------------------------------
+
+
+def _sky(value=0.3, elevation=35.0):
+    sky = skylight_from_image(np.full((64, 128, 3), value, np.float32), sh_order=3)
+    e, r = np.radians(elevation), np.radians(0.27)
+    sun = Sun(
+        direction=np.array([0.6 * np.cos(e), np.sin(e), -0.8 * np.cos(e)]),
+        irradiance=np.full(3, 3.0),
+        angular_radius=r,
+        solid_angle=2 * np.pi * (1 - np.cos(r)),
+    )
+    return replace(sky, sun=sun)
+
+
+@pytest.fixture(scope="module")
+def frame(gl_ctx):
+    r = FrameRenderer(gl_ctx)
+    yield r
+    r.release()
+
+
+@pytest.fixture(scope="module")
+def meadow():
+    cs = CoverSettings(radius=10.0, fade_start=6.0, variants=2)
+    scene = Scene("cover", _sky(), ground_plane(60.0, cells=24), [], {}, meta={"ground_cover": cs})
+    return BakedScene(scene, BakeSettings(sh_order=3, terrain_prt=False, lod=False), {}), cs
+
+
+def _ground_distance(cam: Camera) -> np.ndarray:
+    """(H, W) horizontal distance at which each pixel's ray meets the ground y = 0."""
+    from lumifolia.render.camera import camera_matrices
+
+    view, proj = camera_matrices(cam, W / H)
+    inv = np.linalg.inv(proj @ view)
+    ys, xs = np.mgrid[0:H, 0:W]
+    ndc = np.stack(
+        [(xs + 0.5) / W * 2 - 1, 1 - (ys + 0.5) / H * 2, np.ones_like(xs), np.ones_like(xs)], -1
+    )
+    far = ndc @ inv.T
+    d = far[..., :3] / far[..., 3:] - cam.eye
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    t = np.where(d[..., 1] < 0, cam.eye[1] / np.maximum(-d[..., 1], 1e-9), np.inf)
+    return t * np.hypot(d[..., 0], d[..., 2])
+
+
+def test_cover_is_drawn_near_and_nowhere_beyond_its_radius(frame, meadow):
+    baked, cs = meadow
+    eye = np.array([0.0, 1.6, 0.0])
+    cam = Camera("c", eye=eye, target=np.array([0.0, 0.2, -10.0]), fov_y_deg=50, far=300)
+    rs = RenderSettings(msaa=1, shadow_map_size=512, lod=None, ground_detail=True)
+    off = frame.render(baked, cam, W, H, rs)
+    on = frame.render(baked, cam, W, H, rs.with_(ground_cover=True))
+    lv = frame.level_image()
+    dist = _ground_distance(cam)
+    cover = lv == COVER_LEVEL
+    # blades up to 0.38 m tall seen from 1.6 m: a blade at d hides ground out to 1.31 d
+    assert dist[cover].max() < 1.31 * (cs.radius + 0.71)
+    near = (dist > 2.5) & (dist < cs.fade_start * 0.8)
+    print("near coverage", cover[near].mean())
+    assert cover[near].mean() > 0.3  # the near ground is mostly blades
+    far = dist > 1.31 * (cs.radius + 0.71)
+    assert far.sum() > 200
+    np.testing.assert_array_equal(on[far], off[far])  # beyond: the plain ground material
+    # no edge: the mean brightness with and without cover agrees near and where it ends
+    for band in (near, (dist > cs.fade_start) & (dist < cs.radius)):
+        ratio = (on[band] @ LUM).mean() / (off[band] @ LUM).mean()
+        assert 0.8 < ratio < 1.15, ratio
+
+
+def test_cover_receives_the_sun_through_the_leaf_model(frame, meadow):
+    """Lit from behind the blades transmit: looking towards the sun, the cover is brighter
+    with translucency on than off (the same leaf model as the plants)."""
+    baked, cs = meadow
+    sun = baked.scene.sky.sun.direction
+    eye = np.array([0.0, 1.6, 0.0])
+    look = np.array([sun[0], 0.0, sun[2]])
+    look /= np.linalg.norm(look)
+    cam = Camera("c", eye=eye, target=eye + 6 * look - np.array([0, 1.4, 0]), fov_y_deg=40)
+    rs = RenderSettings(msaa=1, shadow_map_size=512, lod=None, ground_cover=True, sky=False)
+    lit = frame.render(baked, cam, W, H, rs)
+    cover = frame.level_image() == COVER_LEVEL
+    dark = frame.render(baked, cam, W, H, rs.with_(translucency=False))
+    assert cover.mean() > 0.2
+    assert (lit[cover] @ LUM).mean() > 1.1 * (dark[cover] @ LUM).mean()
+
+
+def test_terrain_visibility_of_open_ground_is_one_and_follows_the_baked_transfer():
+    from lumifolia import sh
+
+    t = ground_plane(10.0, cells=4)
+    scene = Scene("v", _sky(), t, [], {})
+    open_b = BakedScene(scene, BakeSettings(sh_order=3, terrain_prt=False, lod=False), {})
+    np.testing.assert_array_equal(terrain_visibility(open_b), 1.0)
+    tt = sh.clamped_cosine_coeffs(t.normals.astype(np.float64), 3).astype(np.float32)
+    tt[: tt.shape[0] // 2] *= 0.5  # half the sky hidden for the first half of the vertices
+    half = replace(open_b, terrain_transfer=tt)
+    v = terrain_visibility(half)
+    np.testing.assert_allclose(v[: tt.shape[0] // 2], 0.5, atol=1e-5)
+    np.testing.assert_allclose(v[tt.shape[0] // 2 :], 1.0, atol=1e-5)
