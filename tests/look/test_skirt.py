@@ -196,3 +196,33 @@ def test_horizon_plane_matches_the_skirt_far_away(frame):
     step = lum[r] / lum[r + 1]
     above, after = lum[r - 1] / lum[r], lum[r + 1] / lum[r + 2]
     assert min(above, after) * 0.98 < step < max(above, after) * 1.02, lum[r - 2 : r + 4]
+
+
+def test_grey_ground_material_under_a_constant_sky_is_rho_l_to_the_horizon(gl_ctx, monkeypatch):
+    """Issue 14's pin through the whole frame: the ground material on (every class layer a
+    constant grey, flat normals), a constant sky of radiance L, no sun: terrain, skirt and
+    horizon plane all reflect rho L (the material's blend keeps a constant; E = pi L)."""
+    import lumifolia.ground as ground
+    from lumifolia.ground.classes import GROUND_CLASSES
+    from lumifolia.ground.textures import GroundTextures
+
+    def grey(size=256, seed=0):
+        n = 16
+        nrm = np.zeros((4, n, n, 3), np.float32)
+        nrm[..., 2] = 1.0
+        return GroundTextures(
+            np.full((4, n, n, 3), RHO, np.float32), nrm, np.full((4, 3), RHO), GROUND_CLASSES
+        )
+
+    monkeypatch.setattr(ground, "ground_textures", grey)
+    r = FrameRenderer(gl_ctx)  # a fresh one: the ground textures are uploaded on first use
+    try:
+        sky = _constant_sky()
+        baked = _baked(ground_plane(30.0, cells=16, albedo=np.full(3, RHO, np.float32)), sky)
+        cam = _low_camera(pitch_deg=-8.0)
+        rs = RenderSettings(msaa=1, shadow_map_size=256, lod=None, ground_detail=True, skirt=True)
+        img = r.render(baked, cam, W, H, rs)
+        below = img[int(np.ceil(_horizon_row(cam) + 1.5)) :]
+        np.testing.assert_allclose(below, RHO * SKY_L, rtol=0.01)
+    finally:
+        r.release()
