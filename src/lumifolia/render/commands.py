@@ -92,6 +92,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="the ground ends at the terrain's edge (no far skirt, no horizon plane)",
     )
     p.add_argument(
+        "--no-ground-cover",
+        dest="ground_cover",
+        action="store_false",
+        help="no grass and herbs instanced near the camera (the ground material only)",
+    )
+    p.add_argument(
         "--msaa", type=int, choices=[1, 2, 4, 8, 16], default=4, help="samples per pixel (1 = off)"
     )
     p.add_argument(
@@ -199,6 +205,7 @@ def run(args: argparse.Namespace) -> dict:
         aerial=args.aerial,
         ground_detail=args.ground_detail,
         skirt=args.skirt,
+        ground_cover=args.ground_cover,
         msaa=args.msaa,
         ev=args.ev,
     ).validated()
