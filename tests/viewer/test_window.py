@@ -39,6 +39,22 @@ def test_viewer_opens_renders_reacts_to_keys_and_writes_screenshots(x_display, t
     assert r["lod_colors"] and r["tint_diff"] > 1.0
     assert abs(r["walked"] - 2.0) < 0.05 and abs(r["walk_y"] - 1.7) < 1e-6
     assert r["help"] and r["closing"]  # 'H' shows help, Escape quits
+    # ',' then '.' ×9: 11:00 → 20:00 CEST; the sun moved and sank to ≈ 11°, the frame darkened;
+    # the overlay's time line says so; the GPU upload was kept (only the sky swapped)
+    assert r["time_11h"] == "2026-06-21T11:00:00+02:00"
+    assert r["time"] == "2026-06-21T20:00:00+02:00"
+    from lumifolia.sky import mapping, solar_position
+
+    dirs = [
+        mapping.direction_from_azimuth_elevation(*np.radians(solar_position(t, 49.41, 8.69)))
+        for t in ("2026-06-21T09:00Z", "2026-06-21T18:00Z")
+    ]
+    moved = np.degrees(np.arccos(np.clip(dirs[0] @ dirs[1], -1, 1)))
+    assert abs(r["sun_moved_deg"] - moved) < 0.1 and 8.0 < r["sun_elevation_20h"] < 15.0
+    assert r["hdr_ratio_20h"] < 0.8 and r["gpu_kept"]
+    assert r["time_line"].startswith("2026-06-21 20:00 CEST") and "relight" in r["time_line"]
+    assert r["time_day_back"] == "2026-06-20T20:00:00+02:00"  # 'N': the day before
+    assert len(r["relight_ms"]) == 3
     # 'P' wrote a PNG of the window and an EXR of the HDR frame.
     pngs = [Path(p) for p in r["screenshots"] if p.endswith(".png")]
     exrs = [Path(p) for p in r["screenshots"] if p.endswith(".exr")]

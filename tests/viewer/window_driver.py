@@ -17,6 +17,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from lod.standins import scene_with  # noqa: E402
 from lumifolia.baked import BakeSettings  # noqa: E402
+from lumifolia.daylight.clock import parse_time  # noqa: E402
+from lumifolia.daylight.place import make_place  # noqa: E402
 from lumifolia.viewer.app import ViewerApp  # noqa: E402
 
 
@@ -31,6 +33,8 @@ def main(out_dir: Path) -> dict:
     pos[0] = (0.0, 0.0, 0.0)
     # the bake runs on the window's context: no PRT (fast), small impostors, own cache
     settings = BakeSettings(prt_samples=0, local_env=False, impostor_grid=4, impostor_px=32)
+    # the stand-in scene has no place of its own: Heidelberg, from noon on the June solstice
+    place = make_place(49.41, 8.69)
     app = ViewerApp(
         scene_with(pos),
         width=320,
@@ -38,6 +42,8 @@ def main(out_dir: Path) -> dict:
         out_dir=out_dir,
         bake_settings=settings,
         cache_dir=out_dir / "cache",
+        place=place,
+        start_time=parse_time("2026-06-21T12:00", place),
     )
     r: dict = {"errors": [app.ctx.error]}
     try:
@@ -60,6 +66,32 @@ def main(out_dir: Path) -> dict:
         app.send_key("W", "release")
         r["walked"] = z0 - float(app.camera.position[2])
         r["walk_y"] = float(app.camera.position[1])
+        # time keys: ',' → 11:00 (the physical sky replaces the stand-in's), then '.' ×9 →
+        # 20:00, the sun goes low in the west; 'N' → the day before
+        app.send_key("COMMA")
+        app.send_key("COMMA", "release")
+        app.step(1 / 30)
+        r["time_11h"] = app.clock.when.isoformat()
+        sun0 = app.baked.scene.sky.sun.direction.copy()
+        before = app.read_hdr()
+        for _ in range(9):
+            app.send_key("PERIOD")
+            app.send_key("PERIOD", "release")
+        app.step(1 / 30)
+        r["time"] = app.clock.when.isoformat()
+        r["sun_moved_deg"] = float(
+            np.degrees(np.arccos(np.clip(sun0 @ app.baked.scene.sky.sun.direction, -1, 1)))
+        )
+        r["sun_elevation_20h"] = app.clock.sky().elevation_deg
+        r["hdr_ratio_20h"] = float(app.read_hdr().mean() / before.mean())
+        r["time_line"] = app.overlay.lines[-1] if app.overlay.lines else ""
+        r["gpu_kept"] = bool(app.relighter.parts_ms[-1]["swapped"])
+        app.send_key("N")
+        app.send_key("N", "release")
+        app.step(1 / 30)
+        r["time_day_back"] = app.clock.when.isoformat()
+        r["relight_ms"] = app.relighter.ms
+        r["errors"].append(app.ctx.error)
         app.send_key("H")
         app.step(1 / 30)
         r["help"] = app.state.show_help

@@ -52,10 +52,16 @@ class ViewerApp:
         msaa: int = 1,
         bake_settings: BakeSettings | None = None,
         cache_dir: str | Path | None = None,
+        place=None,
+        start_time=None,
     ):
         """``scene``: a BakedScene, or a Scene baked here (``bake_settings``, default
         :func:`lumifolia.viewer.scenes.view_bake_settings`) on the window's own context (Mesa
-        aborts a process that mixes a GLX window context with an EGL one)."""
+        aborts a process that mixes a GLX window context with an EGL one).
+
+        Time of day (keys , . N M): ``place`` (a daylight.place.Place; default the scene's own,
+        found on the first time key) and ``start_time`` (an aware datetime; default the
+        scene's physical-sky time, else the current hour) — daylight/slider.py."""
         baked = scene if isinstance(scene, BakedScene) else None
         scene = baked.scene if baked is not None else scene
         import moderngl_window
@@ -106,6 +112,11 @@ class ViewerApp:
         self.frames = 0
         self.last_stats: FrameStats | None = None
         self.screenshots: list[Path] = []
+        self._place, self._start_time = place, start_time
+        self.clock = None  # daylight.slider.TimeOfDay, made on the first time key
+        self.relighter = None
+        self.time_note: str | None = None
+        self._time_key = (0.0, 0)
         self._last = time.perf_counter()
         self._overlay_t = 0.0
 
@@ -139,6 +150,7 @@ class ViewerApp:
         dt = now - self._last if dt is None else dt
         self._last = now
         dt = min(dt, 0.25)
+        self._follow_time()
         self.state.turn(self.camera, dt)
         self.camera.move(dt, self.state.moves, self.scene.terrain)
         w, h = self.window.buffer_size
@@ -168,6 +180,31 @@ class ViewerApp:
             self.window.close()
         return stats
 
+    def _follow_time(self) -> None:
+        """Relight when the time keys moved the clock (the sky, sun, shadows and local
+        environments all follow: a new sky, bake.relight.relight, the GPU sky swap)."""
+        key = (self.state.time_hours, self.state.time_days)
+        if key == self._time_key or self.time_note is not None:
+            return
+        from lumifolia.daylight.slider import Relighter, TimeOfDay, start_time
+
+        if self.clock is None:
+            from lumifolia.daylight.place import scene_place
+
+            try:
+                place = self._place or scene_place(self.scene)
+            except LumifoliaError as exc:
+                self.time_note = f"no time of day: {exc}"
+                return
+            start = self._start_time or start_time(self.scene, place)
+            self.clock = TimeOfDay(place, start, like=self.scene.sky)
+            self.relighter = Relighter(self.baked, self.renderer)
+        self.clock.when = self.clock.start
+        self.clock.shift(hours=key[0], days=key[1])
+        self.baked = self.relighter.at(self.clock)
+        self._time_key = key
+        self.exposure = None  # the automatic exposure adapts at once to the new light
+
     def _overlay(self, stats: FrameStats) -> None:
         lines: list[str] = []
         if self.state.show_overlay:
@@ -187,6 +224,13 @@ class ViewerApp:
                 f"{'fly' if self.camera.fly else 'walk'} {self.camera.speed:.1f} m/s  "
                 f"LOD quality {self.state.lod_quality:.2f}",
             ]
+            if self.clock is not None:
+                ms = self.relighter.ms[-1] if self.relighter.ms else 0.0
+                lines.append(f"{self.clock.line()}   relight {ms:.0f} ms")
+            elif self.time_note is not None:
+                lines.append(self.time_note[:110])
+            else:
+                lines.append("time: the scene's sky  (, . hour  N M day: physical sky)")
         if self.state.show_help:
             lines += [""] + help_lines()
         self.overlay.update(lines)

@@ -30,10 +30,20 @@ KEYMAP: dict[str, tuple[str, str]] = {
     "L": ("toggle_lod_colors", "colour plants by LOD level"),
     "RIGHT_BRACKET": ("quality_up", "LOD quality ×1.5"),
     "LEFT_BRACKET": ("quality_down", "LOD quality ÷1.5"),
+    "COMMA": ("hour_back", "time of day −1 h (sun, sky, shadows, indirect light)"),
+    "PERIOD": ("hour_forward", "time of day +1 h"),
+    "N": ("day_back", "date −1 day (same clock time)"),
+    "M": ("day_forward", "date +1 day"),
     "P": ("screenshot", "screenshot (PNG + EXR)"),
     "H": ("toggle_help", "this help"),
     "O": ("toggle_overlay", "frame time / plant counts overlay"),
     "ESCAPE": ("quit", "quit"),
+}
+TIME_STEPS = {  # action → (hours, days)
+    "hour_back": (-1.0, 0),
+    "hour_forward": (1.0, 0),
+    "day_back": (0.0, -1),
+    "day_forward": (0.0, 1),
 }
 HELD_ACTIONS = {
     "forward",
@@ -62,6 +72,10 @@ class ViewerState:
     show_help: bool = False
     show_overlay: bool = True
     lod_quality: float = 1.0
+    # time-of-day keys: hours and days moved since the start (the app relights when they
+    # change; daylight/slider.py), and a note when the scene has no place to have a time
+    time_hours: float = 0.0
+    time_days: int = 0
     held: set[str] = field(default_factory=set)
     screenshot_requested: bool = False
     quit_requested: bool = False
@@ -90,6 +104,10 @@ class ViewerState:
             self.lod_quality = min(self.lod_quality * 1.5, 16.0)
         elif action == "quality_down":
             self.lod_quality = max(self.lod_quality / 1.5, 1 / 16)
+        elif action in TIME_STEPS:
+            dh, dd = TIME_STEPS[action]
+            self.time_hours += dh
+            self.time_days += dd
         elif action == "screenshot":
             self.screenshot_requested = True
         elif action == "quit":
@@ -140,6 +158,8 @@ def help_lines() -> list[str]:
         "LEFT_BRACKET": "[",
         "RIGHT_BRACKET": "]",
         "ESCAPE": "Esc",
+        "COMMA": ",",
+        "PERIOD": ".",
     }
     return ["mouse drag: look around"] + [
         f"{pretty.get(k, k):>6}  {text}" for k, (_, text) in KEYMAP.items()
