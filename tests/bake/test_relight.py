@@ -136,3 +136,20 @@ def test_bake_without_relight_keeps_none(tmp_path):
     b = bake(two_species_scene(), replace(SETTINGS, relight=False), cache_dir=tmp_path)
     assert b.relight is None and b.env_sh is not None
     assert not list((tmp_path / "envlight").glob("relight-*.npz"))
+
+
+def test_bake_relight_for_an_outside_clustering(baked, tmp_path):
+    """parts.bake_relight (for the tiled engine's merged clustering) builds the same operator
+    as the untiled lighting part, from the clustering alone."""
+    from lumifolia.bake.parts import bake_relight
+    from lumifolia.envlight.prepare import prepare_scene_lighting
+
+    b, root = baked
+    cl = prepare_scene_lighting(
+        b.scene, 3, n_dirs=ENV_DIRECTIONS, cache_dir=root / "envlight", progress=False
+    ).clustering
+    rd = bake_relight(b.scene, SETTINGS, tmp_path, cl)
+    assert list(tmp_path.glob("relight-*.npz"))  # computed here, not taken from the bake's
+    for a in ("sky_lo", "sun_lo", "index", "weights"):
+        np.testing.assert_allclose(getattr(rd, a), getattr(b.relight, a), rtol=1e-6, atol=1e-7)
+    assert bake_relight(b.scene, replace(SETTINGS, relight=False), tmp_path, cl) is None

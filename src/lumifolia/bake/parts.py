@@ -112,6 +112,48 @@ def bake_lighting(
     )
 
 
+def bake_relight(
+    scene: Scene,
+    settings: BakeSettings,
+    cache_dir: Path,
+    clustering,
+    k: int = 8,
+    progress: bool = False,
+) -> RelightData | None:
+    """The relighting operator for environments clustered elsewhere — the tiled engine's
+    merged clustering (bake/engine/lighting.py) — or None with ``settings.relight`` off.
+
+    Same data and cache file as the one :func:`bake_lighting` returns for an untiled scene
+    (``envlight.prepare.build_relight``: one vector-valued ray pass over up to
+    ``settings.relight_members`` representatives per cluster against the whole scene).
+    ``k``: the interpolation's neighbour count the environments were blended with.
+    """
+    if not settings.relight or scene.n_instances == 0:
+        return None
+    from lumifolia.envlight.prepare import (
+        build_relight,
+        choose_mode,
+        instance_positions,
+        scene_proxies,
+    )
+
+    mode = choose_mode(scene)
+    rd, *_ = build_relight(
+        scene,
+        scene_proxies(scene),
+        clustering,
+        instance_positions(scene),
+        settings.sh_order,
+        ENV_DIRECTIONS,
+        mode,
+        k,
+        Path(cache_dir),
+        progress,
+        members=settings.relight_members,
+    )
+    return rd
+
+
 def bake_impostor_part(
     model: PlantModel, transfer: Transfer | None, settings: BakeSettings, root: Path, ctx=None
 ):

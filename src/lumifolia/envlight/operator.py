@@ -10,9 +10,11 @@ column at once (instead of n² + 1 marches, envlight/relight.py's ``instance_ope
 * a hit carries the bounce of the sky, (ρ_c Â_j Y_j(n) + τ_c (1 − α) Â_j Y_j(−n)) / π for
   j < 9 (the sky's irradiance on the hit's normal, bands l ≤ 2 as in local.py);
 * and the bounce of a unit sun from each stored direction s_q (envlight/sundirs.py),
-  T_q(p) (ρ_c max(n·s_q, 0) + τ_c max(−n·s_q, 0)) / π, with T_q from one sun grid per
-  direction (coarser than the bake's grid, ``GRID_COLUMNS``: the sun grids are what this
-  costs; docs/relight.md measures the error).
+  T_q(p) (ρ_c max(n·s_q, 0) + τ_c max(−n·s_q, 0)) / π, with T_q from two sun grids per
+  direction: ground hits from a one-layer grid at ground level (``GROUND_COLUMNS``, close
+  to the bake's resolution: the shadows on the ground under and around a plant are most of
+  its sun bounce), crown hits from a coarse 3-D grid (``GRID_COLUMNS`` × ``GRID_LAYERS``).
+  The sun grids are what this costs; docs/relight.md measures the error.
 
 Projected like local.py's environments (Σ_k Y_a(d_k) rad_k 4π/K) that is each instance's
 operator (n², n² + 27 + 3S). It is never kept per instance: a cluster's map is its
@@ -45,6 +47,9 @@ from lumifolia.scene.types import Scene
 # docs/relight.md: 16k × 16 changed the error by < 0.1 % on the default meadow.
 GRID_COLUMNS = 4096
 GRID_LAYERS = 8
+# the ground-level grid: 65k columns (the bake's has up to 250k; docs/relight.md: on the
+# meadow under a strong sun the coarse grid alone is 5.5 % off a fine one, with this 2.8 %)
+GROUND_COLUMNS = 65_536
 # docs/relight.md: 2 → 4 → all members per cluster took the meadow's error from 1.25 % to
 # 0.64 % to 0.28 % (mean, the baked sky); 8 keeps the pass under one lighting run at 100k.
 DEFAULT_MEMBERS = 8
@@ -72,9 +77,10 @@ def representatives(
 class _Shader:
     """Vector-valued shading: the hit's part of every operator column (see module doc)."""
 
-    def __init__(self, n_esc: int, grid: SunGrid | None, values, sun_dirs: np.ndarray):
+    def __init__(self, n_esc: int, grids, sun_dirs: np.ndarray):
         self.n_esc = n_esc
-        self.grid, self.values, self.sun_dirs = grid, values, sun_dirs
+        (self.grid, self.values), (self.ground, self.ground_values) = grids
+        self.sun_dirs = sun_dirs
         self.a_hat = sh.expand_bands(sh.clamped_cosine_bands(3))
         parity = np.array([1, -1, -1, -1, 1, 1, 1, 1, 1], np.float64)  # Y(−n) = (−1)^l Y(n)
         self.parity = parity
@@ -95,7 +101,12 @@ class _Shader:
         out = np.zeros((h, self.width), np.float32)
         out[:, self.n_esc : self.n_esc + 27] = (g / np.pi).reshape(h, 27)
         if len(self.sun_dirs):
-            vis = self.grid.lookup_many(self.values, s.point).T  # (H, S)
+            vis = np.empty((h, len(self.sun_dirs)))
+            t = s.terrain
+            if (~t).any():
+                vis[~t] = self.grid.lookup_many(self.values, s.point[~t]).T  # (H, S)
+            if t.any():
+                vis[t] = self.ground.lookup_many(self.ground_values, s.point[t]).T
             cs = n @ self.sun_dirs.T
             front = np.maximum(cs, 0.0) * vis
             behind = np.maximum(-cs, 0.0) * vis * has_t[:, None]
@@ -111,8 +122,8 @@ def sun_grids(
     columns: int = GRID_COLUMNS,
     layers: int = GRID_LAYERS,
 ) -> tuple[SunGrid | None, np.ndarray | None]:
-    """One transmittance grid per stored sun direction, sharing one geometry: (the first
-    grid (for its geometry), values (S, nl, nz, nx))."""
+    """One transmittance grid per stored sun direction, all of one geometry: (the first
+    grid (for its geometry), values (S, nl, nz, nx)). ``layers=1``: the ground level only."""
     if not len(sun_dirs):
         return None, None
     grids = [SunGrid(occ, scene, d, max_columns=columns, max_layers=layers) for d in sun_dirs]
@@ -130,6 +141,7 @@ def cluster_operator_pass(
     sun_directions: SunDirections | None = None,
     grid_columns: int = GRID_COLUMNS,
     grid_layers: int = GRID_LAYERS,
+    ground_columns: int = GROUND_COLUMNS,
     threads: int | None = None,
     progress: bool = False,
 ) -> dict:
@@ -143,8 +155,9 @@ def cluster_operator_pass(
     n2 = order * order
     n_in = max(n2, IRR_N2)
     grid, values = sun_grids(occ, scene, sdirs, grid_columns, grid_layers)
+    ground = sun_grids(occ, scene, sdirs, ground_columns, 1)
     t_grid = time.perf_counter() - t0
-    shader = _Shader(n2, grid, values, sdirs)
+    shader = _Shader(n2, ((grid, values), ground), sdirs)
     w = shader.width
     k = n_dirs
     dirs = fibonacci_sphere(k)
@@ -219,6 +232,7 @@ def cluster_operator_pass(
         "sun_directions": int(len(sdirs)),
         "sun_grid_columns": int(grid.nx * grid.nz) if grid is not None else 0,
         "sun_grid_layers": int(grid.nl) if grid is not None else 0,
+        "sun_ground_grid_columns": int(ground[0].nx * ground[0].nz) if grid is not None else 0,
         "seconds_sun_grids": t_grid,
         "seconds": time.perf_counter() - t0,
     }

@@ -31,7 +31,7 @@ from lumifolia.envlight.sundirs import SunDirections
 from lumifolia.scene.types import Scene
 
 VERSION = "envlight-1"
-RELIGHT_VERSION = "relight-1"
+RELIGHT_VERSION = "relight-2"  # 2: a ground-level sun grid per direction
 # Bump when terrain_transfer's algorithm changes, so cached transfers are recomputed
 # (2: averaged over each vertex's triangles instead of point-sampled at the vertex).
 TERRAIN_VERSION = 2

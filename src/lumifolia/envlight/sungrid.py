@@ -53,8 +53,8 @@ class SunGrid:
         self.lo = lo
         self.nx = int(np.ceil(span[0] / cell)) + 1
         self.nz = int(np.ceil(span[1] / cell)) + 1
-        self.nl = int(np.clip(np.ceil(top / 1.0), 2, max_layers))
-        self.dh = max(top / (self.nl - 1), 0.25)
+        self.nl = int(min(max(np.ceil(top / 1.0), 2), max_layers))
+        self.dh = max(top / (self.nl - 1), 0.25) if self.nl > 1 else 1.0  # 1: ground only
         self.h0 = 0.1
         gx = lo[0] + np.arange(self.nx) * cell
         gz = lo[1] + np.arange(self.nz) * cell
