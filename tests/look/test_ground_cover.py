@@ -222,3 +222,15 @@ def test_terrain_visibility_of_open_ground_is_one_and_follows_the_baked_transfer
     v = terrain_visibility(half)
     np.testing.assert_allclose(v[: tt.shape[0] // 2], 0.5, atol=1e-5)
     np.testing.assert_allclose(v[tt.shape[0] // 2 :], 1.0, atol=1e-5)
+
+
+def test_terrain_visibility_when_sky_and_transfer_orders_differ():
+    """A relit bake: the terrain transfer at order 3, the new sky's SH at order 2."""
+    from lumifolia import sh
+
+    t = ground_plane(10.0, cells=4)
+    sky = _sky()
+    low = replace(sky, sh=np.asarray(sky.sh)[:4], sh_order=2)
+    tt = sh.clamped_cosine_coeffs(t.normals.astype(np.float64), 3).astype(np.float32)
+    b = BakedScene(Scene("v", low, t, [], {}), BakeSettings(sh_order=3, lod=False), {}, None, tt)
+    np.testing.assert_allclose(terrain_visibility(b), 1.0, atol=1e-5)

@@ -81,11 +81,13 @@ def terrain_visibility(baked) -> np.ndarray:
     tt = baked.terrain_transfer
     if tt is None:
         return np.ones(t.positions.shape[0])
-    n2 = tt.shape[1]
+    # the transfer's and the sky's orders may differ (a relit bake): the common bands
+    L = np.asarray(baked.scene.sky.sh, np.float64)
+    n2 = min(tt.shape[1], L.shape[0])
     order = int(round(np.sqrt(n2)))
-    L = np.asarray(baked.scene.sky.sh, np.float64)[:n2]
+    L = L[:n2]
     lum = np.array([0.2126, 0.7152, 0.0722])
-    e = (np.asarray(tt, np.float64) @ L) @ lum
+    e = (np.asarray(tt, np.float64)[:, :n2] @ L) @ lum
     e_open = (sh.clamped_cosine_coeffs(np.asarray(t.normals, np.float64), order) @ L) @ lum
     return np.clip(e / np.maximum(e_open, 1e-9), 0.0, 1.0)
 
