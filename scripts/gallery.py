@@ -4,6 +4,10 @@
         renders through the CLI (``lumifolia render``) into docs/figures/gallery_*.png:
         the default meadow, the 100k landscape, a back-lit view and a low sun (both under
         the shared quarry_01 sky, sun 10° up, facing it / with it behind the camera).
+        Each view twice: ``gallery_<view>_before.png`` with issue 14's features off (no
+        ground material, skirt, aerial perspective, ground cover) and ``gallery_<view>.png``
+        with them (the CLI's defaults); ``..._before_aces.png`` is the plain frame through the
+        old ACES fit. ``--steps``: gallery_low_sun_steps.png adds one feature at a time.
         Each view's linear EXR is kept next to the PNG's cache (``--work``), so a rerun only
         tone-maps; ``--force`` renders again.
     .venv/bin/python scripts/gallery.py display [--work DIR]
@@ -99,25 +103,76 @@ def gallery(a: argparse.Namespace) -> dict:
         "low_sun": [str(_meadow_variant(quarry, (0.0, 18.0), sun_az + 180.0, "low_sun", work))],
     }
     size = ["--width", str(a.width), "--height", str(a.height), "--quality", a.quality]
-    out: dict = {"views": {}, "sun_azimuth_deg": sun_az, "quality": a.quality}
+    out: dict = {"views": {}, "sun_azimuth_deg": sun_az, "quality": a.quality, "steps": {}}
     for name, args in views.items():
         _log(f"gallery: {name}")
-        exr = work / f"gallery_{name}.exr"
-        info = _render(args + size, exr, a.force)
-        if "error" not in info:
-            png = Path(a.out) / f"gallery_{name}.png"
-            hdr = read_exr(exr)
-            save_image(png, hdr)  # the default display transform, auto exposure
-            # "before" of the display transform: the same frame through the old ACES fit
-            before = Path(a.out) / f"gallery_{name}_before_aces.png"
-            with atomic_path(before) as tmp:
-                Image.fromarray(T.to_uint8(T.tonemap(hdr[..., :3], display="aces"))).save(
+        info = {}
+        for tag, flags in (("before", PLAIN), ("after", [])):
+            exr = work / f"gallery_{name}{'' if tag == 'after' else '_before'}.exr"
+            info[tag] = _render(args + size + flags, exr, a.force)
+        if all("error" not in v for v in info.values()):
+            after = read_exr(work / f"gallery_{name}.exr")
+            before = read_exr(work / f"gallery_{name}_before.exr")
+            save_image(Path(a.out) / f"gallery_{name}.png", after)  # default transform
+            save_image(Path(a.out) / f"gallery_{name}_before.png", before)
+            # the display transform's own before: the plain frame through the old ACES fit
+            aces = Path(a.out) / f"gallery_{name}_before_aces.png"
+            with atomic_path(aces) as tmp:
+                Image.fromarray(T.to_uint8(T.tonemap(before[..., :3], display="aces"))).save(
                     tmp, format="png"
                 )
-            info["png"] = str(png)
-            info["png_before"] = str(before)
         out["views"][name] = info
+    if a.steps:
+        # one view feature by feature: each step adds one of issue 14's features
+        _log("gallery: low_sun, feature by feature")
+        frames = []
+        for k, (tag, flags) in enumerate(STEPS):
+            exr = work / f"gallery_low_sun_step{k}.exr"
+            if k == 0:
+                exr = work / "gallery_low_sun_before.exr"
+            elif k == len(STEPS) - 1:
+                exr = work / "gallery_low_sun.exr"
+            res = _render(views["low_sun"] + size + flags, exr, a.force)
+            out["steps"][tag] = res
+            if "error" not in res:
+                frames.append((tag, read_exr(exr)))
+        if len(frames) == len(STEPS):
+            _steps_figure(frames, Path(a.out) / "gallery_low_sun_steps.png")
     return out
+
+
+# every issue-14 feature off (the frame the issue started from, new display transform)
+PLAIN = ["--no-aerial", "--no-ground-detail", "--no-skirt", "--no-ground-cover"]
+STEPS = (
+    ("plain", PLAIN),
+    ("+ ground material", ["--no-aerial", "--no-skirt", "--no-ground-cover"]),
+    ("+ skirt to the horizon", ["--no-aerial", "--no-ground-cover"]),
+    ("+ aerial perspective", ["--no-ground-cover"]),
+    ("+ ground cover", []),
+)
+
+
+def _steps_figure(frames: list[tuple[str, np.ndarray]], path: Path) -> None:
+    """The frames side by side in two rows, each labelled, one exposure (the last's)."""
+    from PIL import Image, ImageDraw
+
+    from lumifolia.cache import atomic_path
+
+    scale = T.exposure_scale(frames[-1][1][..., :3])
+    tiles = []
+    for tag, hdr in frames:
+        img = T.tonemap(hdr[..., :3], exposure=scale)
+        im = Image.fromarray(T.to_uint8(img))
+        ImageDraw.Draw(im).text((6, 4), tag, fill=(255, 255, 255))
+        tiles.append(im)
+    w, h = tiles[0].size
+    cols = 3
+    rows = (len(tiles) + cols - 1) // cols
+    sheet = Image.new("RGB", (cols * w, rows * h), (0, 0, 0))
+    for i, im in enumerate(tiles):
+        sheet.paste(im, ((i % cols) * w, (i // cols) * h))
+    with atomic_path(path) as tmp:
+        sheet.save(tmp, format="png")
 
 
 def _sky_band(path: Path, width: int) -> np.ndarray:
@@ -429,6 +484,9 @@ def main(argv: list[str] | None = None) -> int:
         s.add_argument("--yaw", type=float, default=0.0, help="aerial: view azimuth, degrees")
         s.add_argument("--pitch", type=float, default=-2.0, help="aerial: view pitch, degrees")
         s.add_argument("--reps", type=int, default=15, help="cost: timed repetitions")
+        s.add_argument(
+            "--steps", action="store_true", help="render: also low_sun feature by feature"
+        )
         s.add_argument(
             "--quality",
             choices=("draft", "final"),
