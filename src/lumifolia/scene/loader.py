@@ -21,7 +21,7 @@ from lumifolia.scene.types import Camera, PlacedSpecies, Scene, Terrain
 from lumifolia.sky.physical import MODELS as SKY_MODELS
 from lumifolia.sky.types import SkyLight, Sun
 
-TOP_KEYS = {"scene", "sky", "terrain", "species", "instances", "cameras"}
+TOP_KEYS = {"scene", "sky", "terrain", "species", "instances", "cameras", "ground_cover"}
 ModelLoader = Callable[[dict], PlantModel]
 SkyLoader = Callable[[dict], SkyLight]
 
@@ -713,6 +713,44 @@ def _cameras(v: Validator, t: dict, terrain: Terrain | None) -> dict[str, Camera
     return out
 
 
+def _ground_cover(v: Validator, t: dict) -> dict:
+    """``[ground_cover]``: the dense grass and herbs near the camera (lumifolia.ground.cover):
+    radius, fade_start (m), density = { grass, soil, rock, forest_floor } (0..1, the
+    fraction of square metres of that class that get a patch), blades and herbs per m²,
+    variants, seed. What is not given keeps CoverSettings' default."""
+    from lumifolia.ground.cover import CoverSettings
+    from lumifolia.limits import check_limit
+
+    p = ("ground_cover",)
+    v.check_keys(t, p, {"radius", "fade_start", "density", "blades", "herbs", "variants", "seed"})
+    out: dict = {}
+    if "radius" in t:
+        out["radius"] = v.get(t, p, "radius", float, low=1.0, high=200.0)
+    radius = out.get("radius", CoverSettings.radius)
+    if "fade_start" in t:
+        out["fade_start"] = v.get(t, p, "fade_start", float, low=0.0, high=radius)
+    elif radius < CoverSettings.fade_start:
+        out["fade_start"] = 0.6 * radius
+    for key, high in (("blades", 4000), ("herbs", 200), ("variants", 16)):
+        if key in t:
+            out[key] = v.get(t, p, key, int, low=0 if key == "herbs" else 1, high=high)
+    if "seed" in t:
+        out["seed"] = v.get(t, p, "seed", int)
+    if "density" in t:
+        from lumifolia.ground.classes import CLASS_INDEX
+
+        dt = v.get(t, p, "density", dict)
+        dp = p + ("density",)
+        v.check_keys(dt, dp, set(CLASS_INDEX))
+        density = dict(CoverSettings().density)
+        for name in dt:
+            density[name] = v.get(dt, dp, name, float, low=0.0, high=1.0)
+        out["density"] = density
+    # patches a frame can hold (every square metre of the disk): checked before allocating
+    check_limit("instances", np.pi * radius**2, f"{v.path} [ground_cover] radius {radius:g} m")
+    return out
+
+
 # --- entry point -----------------------------------------------------------------------
 
 
@@ -750,6 +788,9 @@ def load_scene(
     survey_stats: list[dict] = []
     per = _instances(v, v.get(doc, (), "instances", dict, {}), base, terrain, species, survey_stats)
     cams = _cameras(v, v.get(doc, (), "cameras", dict, {}), terrain)
+    cover = (
+        _ground_cover(v, v.get(doc, (), "ground_cover", dict)) if "ground_cover" in doc else None
+    )
     placed = []
     opacities = {}
     for sname, (model, extra) in species.items():
@@ -771,6 +812,7 @@ def load_scene(
             "species_specs": {k: e["spec"] for k, (_, e) in species.items()},
             "file_hash": _file_hash(text),
             "survey": survey_stats,
+            **({"ground_cover": cover} if cover is not None else {}),
         },
     )
 
