@@ -41,7 +41,8 @@ def test_swapped_frame_equals_a_fresh_upload(baked):
             swapped = r.render(lit, cam, 96, 64, settings)
             assert r._gpu is gpu
             want = fresh.render(lit, cam, 96, 64, settings)
-            np.testing.assert_allclose(swapped, want, rtol=1e-6, atol=1e-6 * want.max())
+            # float32 rotation products (gpu_swap.EnvTexels) vs float64: round-off only
+            np.testing.assert_allclose(swapped, want, rtol=5e-4, atol=1e-5 * want.max())
             assert np.abs(swapped - morning).mean() > 0.05 * morning.mean()  # the light moved
         # an unrelated bake is not adopted: the renderer will upload it from scratch
         other = bake(baked.scene, BakeSettings.draft(lod=False, local_env=False))
@@ -49,3 +50,28 @@ def test_swapped_frame_equals_a_fresh_upload(baked):
     finally:
         r.release()
         fresh.release()
+
+
+def test_cached_rotation_texels_equal_the_renderers(baked):
+    """EnvTexels (rotation blocks kept) = render.environment.instance_env_texels, for turned
+    and scaled instances, with and without local environments and with a sunless sky."""
+    from lumifolia.daylight.gpu_swap import EnvTexels
+    from lumifolia.render.environment import instance_env_texels
+
+    rng = np.random.default_rng(4)
+    n = 300
+    ang, sc = rng.uniform(0, 2 * np.pi, n), rng.uniform(0.5, 2.0, n)
+    m = np.tile(np.eye(4, dtype=np.float32), (n, 1, 1))
+    m[:, 0, 0], m[:, 0, 2] = np.cos(ang) * sc, np.sin(ang) * sc
+    m[:, 2, 0], m[:, 2, 2], m[:, 1, 1] = -np.sin(ang) * sc, np.cos(ang) * sc, sc
+    m[:, :3, 3] = rng.normal(size=(n, 3))
+    env = rng.normal(size=(n, 16, 3)).astype(np.float32)
+    place = scene_place(baked.scene)
+    day = sky_at(place, parse_time("2026-06-21T15:00", place), width=64).sky
+    night = sky_at(place, parse_time("2026-06-21T23:30", place), width=64).sky
+    assert night.sun is None and day.sun is not None
+    cached = EnvTexels(m, 4)
+    for sky, local in ((day, env), (day, None), (night, env)):
+        want = instance_env_texels(m, sky, 4, local)
+        got = cached.texels(sky, local)
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5 * np.abs(want).max())

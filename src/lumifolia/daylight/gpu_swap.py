@@ -21,7 +21,69 @@ from __future__ import annotations
 
 import numpy as np
 
+from lumifolia import sh
 from lumifolia.baked import BakedScene
+
+
+class EnvTexels:
+    """``render.environment.instance_env_texels`` for many skies of one set of instances.
+
+    That function rotates every instance's environment into its object frame, computing
+    the SH rotation blocks each time (5.8 s for 100k instances here); the blocks depend on
+    the transforms only, so they are computed once and kept (float32, 165 floats an
+    instance at order 5), and each new sky is two batched products per band. Same layout:
+    (N, 2·n², 4), n² residual then n² total (residual + the sun's SH), xyz = RGB.
+    tests/daylight/test_gpu_swap.py checks it against instance_env_texels.
+    """
+
+    def __init__(self, world_from_object: np.ndarray, order: int):
+        from lumifolia.limits import check_memory
+        from lumifolia.render.environment import object_rotations
+
+        m = np.asarray(world_from_object, np.float64).reshape(-1, 4, 4)
+        self.n, self.order = m.shape[0], int(order)
+        per = sum((2 * l + 1) ** 2 for l in range(order)) * 4
+        check_memory(self.n * per * 2, f"rotation blocks of {self.n} instances (time of day)")
+        rot = object_rotations(m)
+        chunk = 8192
+        self.blocks = [np.empty((self.n, 2 * l + 1, 2 * l + 1), np.float32) for l in range(order)]
+        for a in range(0, self.n, chunk):
+            for l, b in enumerate(sh.rotation_blocks(rot[a : a + chunk], order)):
+                self.blocks[l][a : a + chunk] = b
+
+    def texels(self, sky, local_env: np.ndarray | None = None) -> np.ndarray:
+        from lumifolia.render.environment import resize_order, sun_coeffs
+
+        n2 = self.order * self.order
+        if local_env is not None:
+            env = resize_order(np.asarray(local_env, np.float64), self.order).astype(np.float32)
+        else:
+            env = np.broadcast_to(
+                resize_order(sky.sh, self.order).astype(np.float32), (self.n, n2, 3)
+            )
+        sun = sun_coeffs(sky, self.order).astype(np.float32)
+        out = np.zeros((self.n, 2 * n2, 4), np.float32)
+        for l, b in enumerate(self.blocks):
+            sl = slice(l * l, (l + 1) * (l + 1))
+            res = np.matmul(b, env[:, sl])  # batched (2l+1)² products (einsum: 5× slower)
+            out[:, sl, :3] = res
+            out[:, n2 + l * l : n2 + (l + 1) * (l + 1), :3] = res + np.matmul(b, sun[sl])
+        return out
+
+
+_ENV_CACHE: dict[tuple[int, int], tuple[np.ndarray, EnvTexels]] = {}
+
+
+def env_texels(world_from_object: np.ndarray, order: int, sky, local_env=None) -> np.ndarray:
+    """Cached :class:`EnvTexels` per transform array (kept while the array lives)."""
+    key = (id(world_from_object), int(order))
+    hit = _ENV_CACHE.get(key)
+    if hit is None or hit[0] is not world_from_object:
+        if len(_ENV_CACHE) > 16:
+            _ENV_CACHE.clear()
+        hit = (world_from_object, EnvTexels(world_from_object, order))
+        _ENV_CACHE[key] = hit
+    return hit[1].texels(sky, local_env)
 
 
 def shares_geometry(a: BakedScene, b: BakedScene) -> bool:
@@ -58,9 +120,9 @@ def adopt(renderer, baked: BakedScene) -> bool:
     by_name = {ps.name: ps for ps in baked.scene.species}
     new_envs = []
     for s in species:
-        m = np.asarray(by_name[s.name].world_from_object, np.float32).reshape(-1, 4, 4)
+        wfo = by_name[s.name].world_from_object
         env = baked.environment(s.name) if baked.env_sh is not None else None
-        new_envs.append(FlatArray(ctx, instance_env_texels(m, sky, gpu.order, env)))
+        new_envs.append(FlatArray(ctx, env_texels(wfo, gpu.order, sky, env)))
     for s, env in zip(species, new_envs, strict=True):
         s.env.release()
         s.env = env
