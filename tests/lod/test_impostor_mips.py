@@ -82,8 +82,9 @@ def beech():
 def test_far_impostor_covers_the_same_fraction_as_near(gl_ctx, beech):
     # The real beech (cut-out leaves, cutoff 0.302) as an impostor, one camera framing its
     # bounding sphere, rendered at 256² (atlas level ~0) and 24² (coarsest level, 16-texel
-    # tiles here). Measured small/big: coverage-preserving 1.033 (capture with coverage-
-    # preserving leaf mips). Tolerance 4 %.
+    # tiles here). Measured small/big: coverage-preserving 1.011, plain box 1.006 (the shader's
+    # alpha test reads the nearest texel of the level at or below the footprint; with a
+    # bilinear tap of the level nearest to it: 1.033). Tolerance 4 %.
     c, rad = bounding_sphere(beech)
     ratios = {}
     r = Harness(

@@ -51,6 +51,27 @@ def cameras(center: np.ndarray, radius: float):
     return out
 
 
+def power_of_two_textures(model):
+    """The model with every texture at power-of-two sides (``lod.impostor.power_of_two``): the
+    renderer cannot upload a 768² texture's mip chain yet (the Quaternius models)."""
+    from dataclasses import replace
+
+    from lumifolia.lod.impostor import power_of_two
+
+    parts = []
+    for p in model.parts:
+        m = p.material
+        changes = {}
+        for name in ("color_texture", "normal_texture"):
+            img = getattr(m, name, None)
+            if img is not None:
+                pot = power_of_two(np.asarray(img))
+                if pot is not img:
+                    changes[name] = pot.astype(np.asarray(img).dtype)
+        parts.append(replace(p, material=replace(m, **changes)) if changes else p)
+    return replace(model, parts=parts)
+
+
 def single_plant_scene(model, sky):
     from lumifolia.scene.types import PlacedSpecies, Scene
 
@@ -67,7 +88,14 @@ def measure_levels(renderer, baked, size: int, settings=None, progress: bool = F
     from lumifolia.render.settings import RenderSettings
     from lumifolia.render.tonemap import exposure_scale, tonemap
 
-    base = settings or RenderSettings(msaa=4, sky=False)
+    # One sample per pixel: colour and level code are then the same point sample, so the
+    # frame's light over the plant's pixels is the plant's mean luminance and the pixel count its
+    # area, without bias. With MSAA the level code is resolved from one sample while
+    # alpha-to-coverage dithers a cut-out's partly covered pixels onto a few samples, sample 0
+    # first: the shrub's level 0 at MSAA 4 counted 21 % more plant pixels than at MSAA 1 for
+    # the same light (308 vs 302), which read as level 1 and the impostor being 6-18 % too
+    # bright and 7-20 % too small.
+    base = settings or RenderSettings(msaa=1, sky=False)
     if base.sky:
         raise LumifoliaError("lod check: draw without the sky (its light would count as plant)")
     gpu = renderer.prepare(baked)
@@ -86,12 +114,8 @@ def measure_levels(renderer, baked, size: int, settings=None, progress: bool = F
         if progress:
             print(f"lod check: level {level} drawn", file=sys.stderr)
     # The plant's mean luminance is the whole frame's light (the background is black: no sky,
-    # no terrain) over the covered area. The covered area is the count of pixels whose level
-    # code says plant: the code is resolved from one sample per pixel (an integer target), an
-    # unbiased point sample of coverage. Summing the colour over those pixels alone, as before,
-    # averaged edge pixels' background share into the plant: many small leaves (level 0) have
-    # more partly covered pixels than fewer larger ones (level 1) or the alpha-tested impostor,
-    # which read 6–10 % too bright against level 0 for that reason alone (shrub, 8 views).
+    # no terrain) over the covered area, the count of pixels whose level code says plant (with
+    # MSAA settings the colour of partly covered pixels is still all counted).
     ref_lum = sum(float((h @ LUMA).sum()) for h, _ in frames[0])
     ref_cov = sum(int(m.sum()) for _, m in frames[0])
     if ref_cov == 0:
@@ -141,7 +165,7 @@ def lod_check(
     sky_path = Path(sky) if sky is not None else default_sky_path()
     if not sky_path.is_file():
         raise LumifoliaError(f"{sky_path}: sky file not found")
-    model = load_plant(plant)
+    model = power_of_two_textures(load_plant(plant))
     skylight = load_skylight(sky_path)
     changes = {"local_env": False, "terrain_prt": False}
     settings = BakeSettings.draft(**changes) if quality == "draft" else BakeSettings(**changes)

@@ -22,7 +22,8 @@ import numpy as np
 from lumifolia.cache import Hasher
 from lumifolia.plants.model import PlantModel
 
-BAKE_VERSION = 4
+# 5: coverage ties spread (impostor_capture.spread_coverage_ties); 6: luminance-weighted bounce
+BAKE_VERSION = 6
 IMPOSTOR_ALPHA_CUTOFF = 0.35  # the impostor shader's alpha test on the blended albedo alpha
 MIN_TILE_TEXELS = 8  # coarsest mip level: each view tile keeps at least this many texels
 TRANSFER_ORDER = 3  # SH order of the per-texel transfer (9 coefficients)
@@ -71,7 +72,8 @@ class ImpostorAtlas:
     albedo / normal / transmit: (H, W, 4) uint8 atlases, row 0 = bottom (GL order), H = W =
     grid · frame_px. transfer: None, or (h, w, 2, 2, n²) float16 per texel: [side, kind, k]
     with side 0 = the side the bake camera saw, 1 = the other side (translucency), kind 0 =
-    shadowed sky transfer, 1 = interreflected transfer (grey), n² = TRANSFER_ORDER²
+    shadowed sky transfer, 1 = interreflected transfer (grey: luminance-weighted),
+    n² = TRANSFER_ORDER²
     coefficients in the object frame; straight (not premultiplied), empty texels filled from
     their nearest covered neighbour, h = w = grid · transfer_px.
     """
@@ -130,3 +132,23 @@ def material_cutoff(material) -> float:
     if material.alpha_mode == "OPAQUE" and material.kind != "leaf":
         return -1.0
     return float(material.alpha_cutoff)
+
+
+def power_of_two(img: np.ndarray) -> np.ndarray:
+    """The texture resampled (bilinear, Pillow) to the next power of two on each side, if it is
+    not one: ``render.mipmaps.mip_chain`` rounds odd sizes up where GL rounds down, so a 768²
+    texture's last levels do not fit GL's (the Quaternius bark: "data size mismatch", in the
+    capture and in the renderer's own textures). Textures are sampled through UVs in [0, 1],
+    so the resampling changes no mapping. An adapter until mip_chain follows GL's sizes."""
+    h, w = img.shape[:2]
+    ph, pw = 1 << max(0, (h - 1).bit_length()), 1 << max(0, (w - 1).bit_length())
+    if (ph, pw) == (h, w):
+        return img
+    from PIL import Image
+
+    a = np.asarray(img, np.float32)
+    chans = [
+        np.asarray(Image.fromarray(a[..., c]).resize((pw, ph), Image.Resampling.BILINEAR))
+        for c in range(a.shape[-1])
+    ]
+    return np.stack(chans, axis=-1).astype(np.float32)

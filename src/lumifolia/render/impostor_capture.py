@@ -30,6 +30,7 @@ from lumifolia.lod.impostor import (
     frame_bases,
     impostor_hash,
     material_cutoff,
+    power_of_two,
 )
 from lumifolia.plants.model import PlantModel
 from lumifolia.render.camera import look_at, orthographic
@@ -48,23 +49,32 @@ def _texture(ctx: moderngl.Context, img: np.ndarray, cutoff: float) -> moderngl.
     pass draws it): with plain box mips a crown's small cut-out leaves fall below the
     cutoff at the capture's texel size and vanish (the broadleaf's atlas lost half its
     leaves: impostor coverage 0.56 of level 0)."""
+    img = power_of_two(np.asarray(img))
     tex = mipmapped_texture(ctx, img, 4, cutoff if cutoff > 0 else None)
     tex.repeat_x = tex.repeat_y = True
     return tex
 
 
+# The interreflected transfer is (n², rgb) per vertex but the atlas keeps one value per
+# coefficient (its layout is the renderer's). Kept: the luminance-weighted mean of the three, so
+# the bounce's luminance is exact under a grey light and close under a real sky; the plain mean
+# of rgb made a green crown's bounce a third too dark (green carries 0.72 of luminance and most
+# of a leaf's bounce): the shrub's impostor sky term read 0.92 of level 0's.
+INTER_WEIGHTS = np.array([0.2126, 0.7152, 0.0722], np.float32)
+
+
 def transfer_vertex_data(transfer: Transfer, order: int = TRANSFER_ORDER) -> np.ndarray:
     """(V, 40) float32 per-vertex capture attributes: per side [9 shadowed, 9 interreflected
-    (mean of rgb), 0, 1], the last being the coverage the box filter averages."""
+    (luminance-weighted mean of rgb, INTER_WEIGHTS), 0, 1], the last being the coverage the
+    box filter averages."""
     n2 = order * order
     sh = np.asarray(transfer.shadowed, np.float32)[:, :, :n2]
     v = sh.shape[0]
     out = np.zeros((v, 2, 20), np.float32)
     out[:, :, :n2] = sh
     if transfer.interreflected is not None:
-        out[:, :, n2 : 2 * n2] = np.asarray(transfer.interreflected, np.float32)[:, :, :n2, :].mean(
-            axis=-1
-        )
+        inter = np.asarray(transfer.interreflected, np.float32)[:, :, :n2, :]
+        out[:, :, n2 : 2 * n2] = inter @ INTER_WEIGHTS
     out[:, :, 19] = 1.0
     return out.reshape(v, 40)
 
@@ -178,6 +188,33 @@ def _read_box(att: moderngl.Texture, size: int, ss: int, dtype) -> np.ndarray:
     return img.reshape(size, ss, size, ss, comps).mean(axis=(1, 3))
 
 
+def spread_coverage_ties(planes: list[np.ndarray], ss: int = SUPERSAMPLE) -> list[np.ndarray]:
+    """Break the ties of the box-filtered coverage: ``planes`` (albedo, normal, transmit; (h, w,
+    4) float in [0, 255], all premultiplied by the albedo's alpha) → the same with each partly
+    covered texel's alpha moved by a zero-mean offset of at most half a coverage step (1/ss²),
+    and the premultiplied values scaled with it (straight values unchanged).
+
+    Why: with ss² sub-samples the coverage takes ss² + 1 values, so the renderer's alpha
+    threshold (the one whose tested area equals the mean coverage, ``coverage_cutoff``) falls on
+    a plateau of equal texels that all pass or all fail: the shrub's atlas passed 16.2 % of its
+    texels for a covered area of 14.1 % (its impostor 13 % too large on screen). Spread evenly
+    over the step, each plateau is cut where the area says. The offsets are a fixed hash of the
+    texel (interleaved gradient noise, Jimenez 2014): the capture stays deterministic.
+    """
+    a = planes[0][..., 3]
+    h, w = a.shape
+    y, x = np.mgrid[0:h, 0:w].astype(np.float64)
+    noise = np.modf(52.9829189 * np.modf(0.06711056 * x + 0.00583715 * y)[0])[0]
+    step = 255.0 / (ss * ss)
+    partial = (a > 0.0) & (a < 255.0)
+    room = np.minimum(np.minimum(a, 255.0 - a), 0.5 * step)
+    a_new = np.where(partial, a + (noise - 0.5) * 2.0 * room, a)
+    scale = np.where(partial, a_new / np.maximum(a, 1e-9), 1.0)[..., None]
+    out = [np.clip(pl * scale, 0.0, 255.0) for pl in planes]
+    out[0][..., 3] = a_new
+    return out
+
+
 def _capture_colour(cap: _Capture, grid, px, center, radius) -> list[np.ndarray]:
     ctx, ss = cap.ctx, SUPERSAMPLE
     size = grid * px
@@ -186,7 +223,8 @@ def _capture_colour(cap: _Capture, grid, px, center, radius) -> list[np.ndarray]
     fbo = ctx.framebuffer(atts, depth)
     try:
         cap.draw_views(fbo, False, grid, px * ss, center, radius)
-        return [np.round(_read_box(a, size, ss, np.uint8)).astype(np.uint8) for a in atts]
+        planes = spread_coverage_ties([_read_box(a, size, ss, np.uint8) for a in atts], ss)
+        return [np.round(pl).astype(np.uint8) for pl in planes]
     finally:
         park(ctx)
         fbo.release(), depth.release()

@@ -71,9 +71,23 @@ struct ImpostorHit {
     float w[4];
 };
 
+// The coarsest mip level whose texels are no larger than this fragment's footprint on the
+// billboard (log2 rounded down; rounding to the nearest level let the far beech
+// cover 4.6 % more than the near one, rounding down 1.1 %), clamped to the levels the atlas has (lumifolia.render.impostor_textures.atlas_mip_levels: halve while the
+// tile stays even and ≥ 8 texels). Derivatives of a varying, taken in uniform control flow.
+int impostor_alpha_level(vec3 q) {
+    int tile = textureSize(u_imp_albedo, 0).x / u_grid;
+    float per_px = max(length(dFdx(q)), length(dFdy(q))) * float(tile) / (2.0 * u_imp_radius);
+    int top = 0;
+    while ((tile >> top) % 2 == 0 && (tile >> (top + 1)) >= 8) ++top;
+    return clamp(int(floor(log2(max(per_px, 1e-6)))), 0, top);
+}
+
 // false: no surface (discard)
 bool impostor_hit(vec3 eye, out ImpostorHit hit) {
     vec3 q = transpose(v_rot) * (v_world - v_cw) / v_scale;         // object frame, from centre
+    int alpha_level = impostor_alpha_level(q);
+    ivec2 alpha_size = textureSize(u_imp_albedo, alpha_level);
     vec3 ray = u_ortho == 1 ? -u_view_dir : normalize(v_world - eye);
     vec3 d = transpose(v_rot) * ray;
     vec4 alb = vec4(0.0), tr = vec4(0.0);
@@ -103,7 +117,16 @@ bool impostor_hit(vec3 eye, out ImpostorHit hit) {
         tr += w * texture(u_imp_transmit, uv);
         hit.uv[k] = uv;
         hit.w[k] = w * a.a;
-        if (w > near_w) { near_w = w; near_a = a.a; }
+        if (w > near_w) {
+            near_w = w;
+            // the alpha test takes the nearest texel of the level that matches the footprint:
+            // a bilinear tap of a sparse crown (isolated texels just above the cutoff) falls
+            // under it more often than the texel itself does, so the tested area shrank
+            // (shrub impostor 0.89 of level 0's pixels); texel by texel it keeps the
+            // coverage the mip chain preserves
+            ivec2 texel = clamp(ivec2(uv * vec2(alpha_size)), ivec2(0), alpha_size - 1);
+            near_a = texelFetch(u_imp_albedo, texel, alpha_level).a;
+        }
         if (w * a.a > best_w) {
             best_w = w * a.a;
             best_depth = n.a / max(a.a, 1e-3) * 2.0 - 1.0;
