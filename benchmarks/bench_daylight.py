@@ -132,7 +132,9 @@ def main() -> None:
     ap.add_argument("--scene", help="shipped name or file (default: the small test scene)")
     ap.add_argument("--frames", type=int, default=6)
     ap.add_argument("--steps", type=int, default=6)
+    ap.add_argument("--parts", default="animate,slider,shadows", help="comma list")
     args = ap.parse_args()
+    parts = set(args.parts.split(","))
     from lumifolia.bake import bake
     from lumifolia.baked import BakeSettings
     from lumifolia.daylight.place import make_place, scene_place
@@ -154,12 +156,20 @@ def main() -> None:
         "loadavg_start": open("/proc/loadavg").read().split()[:3],
         "cpus": os.cpu_count(),
     }
-    res["animate_swap"] = bench_animate(baked, place, args.frames, True, folder / "a.mp4")
-    res["animate_full_upload"] = bench_animate(baked, place, args.frames, False, folder / "b.mp4")
-    res["animate_ratio_full_over_swap"] = round(
-        res["animate_full_upload"]["frame"] / res["animate_swap"]["frame"], 2
-    )
-    res["slider"] = bench_slider(baked, place, args.steps)
+    if "animate" in parts:
+        res["animate_swap"] = bench_animate(baked, place, args.frames, True, folder / "a.mp4")
+        res["animate_full_upload"] = bench_animate(
+            baked, place, args.frames, False, folder / "b.mp4"
+        )
+        res["animate_ratio_full_over_swap"] = round(
+            res["animate_full_upload"]["frame"] / res["animate_swap"]["frame"], 2
+        )
+    if "slider" in parts:
+        res["slider"] = bench_slider(baked, place, args.steps)
+    if "shadows" not in parts:
+        res["loadavg_end"] = open("/proc/loadavg").read().split()[:3]
+        print(json.dumps(res))
+        return
     dem = folder / "hills.toml"
     dem.write_text(
         "[scene]\nname='hills'\n[sky]\nuniform=[1.0,1.0,1.0]\n[terrain]\n"
