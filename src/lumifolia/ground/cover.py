@@ -32,7 +32,11 @@ DEFAULT_DENSITY = {"grass": 1.0, "soil": 0.15, "rock": 0.0, "forest_floor": 0.35
 # Blade colours (linear albedo): a green sward with dry and yellow-green blades mixed in;
 # leaf reflectance of grasses ≈ 0.05–0.10 red, 0.12–0.20 green, 0.03–0.06 blue in the
 # visible (Asner 1998, Remote Sens. Environ. 64, Fig. 2). Herb leaves darker, a few flowers.
-BLADE_COLOURS = np.array(
+# The whole palette × 1.1: measured on the default stage (480 × 320, sun and sky of the
+# shipped HDR), the cover's mean luminance was 0.90–0.93 of the bare grass material's in the
+# band where it dissolves, 0.93–0.95 with it (blades stand, the ground lies: less sun), and
+# the dissolve spreads the rest over 7 m: a gradient, no step.
+BLADE_COLOURS = 1.1 * np.array(
     [
         [0.070, 0.170, 0.040],
         [0.085, 0.195, 0.045],
