@@ -252,3 +252,17 @@ def test_operator_cache_ignores_the_sky(tmp_path):
     assert not b.cached  # the lighting itself is recomputed for the new sky
     assert len(list(tmp_path.glob("relight-*.npz"))) == 1
     assert a.files[-1] == b.files[-1]
+
+
+def test_operator_refuses_bad_members_and_too_little_memory(monkeypatch, tmp_path):
+    from lumifolia.errors import LumifoliaError
+
+    xz = np.array([[0.0, 0.0], [3.0, 0.0]])
+    s = flat_scene(xz, leaf_ball(n_leaves=30), size=20.0, spacing=4.0, order=3)
+    kw = dict(n_dirs=16, cache_dir=tmp_path, progress=False)
+    with pytest.raises(LumifoliaError, match="members"):
+        scene_lighting_part(s, 3, relight_members=0, **kw)
+    monkeypatch.setenv("LUMIFOLIA_MAX_MEMORY_MB", "1")
+    with pytest.raises(LumifoliaError, match="relight operator"):
+        scene_lighting_part(s, 3, **kw)
+    assert not list(tmp_path.glob("relight-*.npz"))  # nothing half-written

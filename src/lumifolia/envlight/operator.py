@@ -40,6 +40,8 @@ from lumifolia.envlight.geometry import OcclusionScene, Surface
 from lumifolia.envlight.local import fibonacci_sphere, sample_points
 from lumifolia.envlight.sundirs import SunDirections
 from lumifolia.envlight.sungrid import SunGrid
+from lumifolia.errors import LumifoliaError
+from lumifolia.limits import check_memory
 from lumifolia.scene.types import Scene
 
 # Columns and layers of each sun direction's transmittance grid (the bake's own grid has up
@@ -154,19 +156,29 @@ def cluster_operator_pass(
     sdirs = sd.directions()
     n2 = order * order
     n_in = max(n2, IRR_N2)
+    w = n2 + IRR_N2 * 3 + 3 * len(sdirs)  # the shader's channels (see _Shader)
+    c = clustering.n_clusters
+    if isinstance(members, bool) or int(members) != members or members < 1:
+        raise LumifoliaError(f"relight members per cluster {members!r}: must be an integer ≥ 1")
+    rows_hi = n2 - min(clustering.low_order**2, n2) if clustering.high is not None else 0
+    ch = clustering.high.n_clusters if clustering.high is not None else 0
+    threads = threads or min(os.cpu_count() or 1, 8)
+    # accumulators (float64) + the result (float32) + the marches in flight (rays × channels,
+    # about three copies each: escape rows, radiance, shading) — refused up front if too big
+    need = (c * (n2 - rows_hi) + ch * rows_hi) * (w * 8 + (n_in + len(sdirs)) * 3 * 4)
+    need += threads * 3 * 4 * _FLOATS_PER_CHUNK
+    check_memory(need, f"relight operator ({c} clusters, {len(sdirs)} sun directions)")
     grid, values = sun_grids(occ, scene, sdirs, grid_columns, grid_layers)
     ground = sun_grids(occ, scene, sdirs, ground_columns, 1)
     t_grid = time.perf_counter() - t0
     shader = _Shader(n2, ((grid, values), ground), sdirs)
-    w = shader.width
+    assert shader.width == w
     k = n_dirs
     dirs = fibonacci_sphere(k)
     ybasis = sh.eval_basis(dirs, order)
     esc_rows = np.zeros((k, w), np.float32)
     esc_rows[:, :n2] = ybasis
     pts, npts = sample_points(occ, multi_point)
-
-    c = clustering.n_clusters
     ids, take = representatives(clustering.labels, c, members)
     lo = n2
     hi = None
@@ -196,7 +208,6 @@ def cluster_operator_pass(
         rad = occ.march(o, d, np.repeat(sub, k), esc, shader).reshape(m, k, w)
         return sub, np.einsum("ka,mkw->maw", ybasis, rad, optimize=True) * (4.0 * np.pi / k)
 
-    threads = threads or min(os.cpu_count() or 1, 8)
     with (
         ThreadPoolExecutor(max_workers=threads) as pool,
         tqdm(
