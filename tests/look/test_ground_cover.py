@@ -65,14 +65,22 @@ def test_no_patch_beyond_the_radius_and_the_fade_ends_there():
     eye = np.array([3.3, 1.6, -2.7])
     p = place_cover(eye, cs, _flat, _no_slope, _weights("grass"))
     c = p.matrices[:, :3, 3]
-    d = np.hypot(c[:, 0] - eye[0], c[:, 2] - eye[2])
+    d = np.linalg.norm(c - eye, axis=1)
     assert d.max() < cs.radius
     # grass everywhere, density 1: every cell within the radius holds a patch
-    assert p.matrices.shape[0] == pytest.approx(np.pi * cs.radius**2, rel=0.08)
+    disk = np.pi * (cs.radius**2 - eye[1] ** 2)  # the sphere of the radius cut by the ground
+    assert p.matrices.shape[0] == pytest.approx(disk, rel=0.08)
     np.testing.assert_array_equal(p.fade[d <= cs.fade_start], 1.0)
     assert p.fade[d > cs.radius - 0.5].max() < 0.03  # smoothstep: 0.028 at 90 % of the band
     order = np.argsort(d)
     assert (np.diff(p.fade[order]) <= 1e-6).all()  # fades monotonically with distance
+
+
+def test_a_camera_high_above_gets_no_cover():
+    p = place_cover(
+        np.array([0.0, 60.0, 0.0]), CoverSettings(), _flat, _no_slope, _weights("grass")
+    )
+    assert p.matrices.shape[0] == 0
 
 
 def test_density_per_ground_class():

@@ -56,7 +56,7 @@ TRANSLUCENCY_COLOUR = (0.18, 0.42, 0.07)
 class CoverSettings:
     """What the scene asks for (``[ground_cover]`` of a scene file, else these defaults).
 
-    radius: metres from the eye (horizontal) that get cover; fade_start: where the
+    radius: metres from the eye that get cover; fade_start: where the
     dissolve begins; density: per ground class the fraction of cells that hold a patch;
     blades: grass blades per patch (per m²); herbs: herbs per patch; variants: distinct
     patches; seed: of the patches and the cell hash.
@@ -295,7 +295,9 @@ def place_cover(
     ix, iz, cx, cz, dist = ix[keep], iz[keep], cx[keep], cz[keep], dist[keep]
     considered = int(ix.size)
     h = np.asarray(height_at(cx, cz), np.float64)
-    on = np.isfinite(h)
+    # off the terrain, and beyond the radius in 3-D (a camera high above gets no cover)
+    dist = np.hypot(dist, float(eye[1]) - np.nan_to_num(h))
+    on = np.isfinite(h) & (dist < r)
     ix, iz, cx, cz, dist, h = ix[on], iz[on], cx[on], cz[on], dist[on], h[on]
     if visible is not None and ix.size:
         centres = np.column_stack([cx, h + 0.2, cz])
