@@ -72,6 +72,8 @@ class GroundPass:
         self._cover: GroundCoverGPU | None = None
 
     def prepare(self, gpu: SceneGPU) -> None:
+        """Once per uploaded scene, before its first frame: the land-cover class weights
+        onto the terrain's vertices (the skirt and the cover are built when first drawn)."""
         if self._gpu is gpu:
             return
         self.release()
@@ -81,7 +83,12 @@ class GroundPass:
             return
         if getattr(terrain, "ground_weights", None) is not None:
             set_terrain_weights(gpu.terrain, terrain.ground_weights)
-        self._skirt = build_skirt(terrain)
+
+    def _ensure_skirt(self, gpu: SceneGPU) -> None:
+        self.prepare(gpu)
+        if self._skirt is not None or gpu.terrain is None:
+            return
+        self._skirt = build_skirt(gpu.baked.scene.terrain)
         self._skirt_gpu = TerrainGPU(self.ctx, self._skirt.terrain, None, gpu.terrain.order)
         set_terrain_weights(self._skirt_gpu, self._skirt.weights)
 
@@ -105,6 +112,8 @@ class GroundPass:
         self.prepare(gpu)
         if gpu.terrain is None:
             return 0
+        if settings.skirt:
+            self._ensure_skirt(gpu)
         ctx = self.ctx
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "<"
@@ -152,7 +161,7 @@ class GroundPass:
         """The sky pass's horizon-plane values (None: no plane — skirt off or no terrain)."""
         if not settings.skirt or settings.mode == "depth":
             return None
-        self.prepare(gpu)
+        self._ensure_skirt(gpu)
         if self._skirt is None:
             return None
         plane = self._skirt.horizon
