@@ -3,6 +3,7 @@
     python benchmarks/bench_scaling.py halo [--tile 100] [--halos 0,10,20,30,50] [--mode proxy]
     python benchmarks/bench_scaling.py scaling [--scene meadow_100k] [--side 1000] \
         [--workers 1,2,4] [--cache DIR]
+    python benchmarks/bench_scaling.py tile [--scene meadow_100k]
 
 ``halo``: the default meadow's local environments traced whole (today's untiled result) and
 per tile of ``--tile`` metres with each halo width; the irradiance error of each against the
@@ -14,6 +15,8 @@ then bakes the lighting cold (its tile files removed) with the Ray engine and 1,
 wall seconds, speed-up, the driver's peak RSS and each worker's. ``--side S`` keeps the
 instances of ``--scene`` within the central S × S metres (meadow_1m with --side 1000 is a
 quarter of it, ~250k instances): what fits this shared 2-core machine's time.
+``tile``: the scene's largest tile task alone, in this process: one thread's seconds, the
+task's own peak memory, bytes in and out.
 Each run is a child process (a fresh driver: its peak RSS is its own). Prints one JSON object
 per measurement on stdout; measured, never asserted.
 """
@@ -169,15 +172,16 @@ def _child(scene, side, workers, cache, engine="ray", relight=False) -> dict:
 def scaling(args) -> None:
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
-    warm = _child(args.scene, args.side, 0, cache, engine="local")
-    print(json.dumps({"what": "warm-up", **_pick(warm)}), flush=True)
+    if not args.no_warm:  # (meadow_1m: warm PRT and impostors with meadow_100k, same species)
+        warm = _child(args.scene, args.side, 0, cache, engine="local")
+        print(json.dumps({"what": "warm-up", **_pick(warm)}), flush=True)
     base = None
     for w in [int(x) for x in args.workers.split(",")]:
         for f in (cache / "envlight").glob("*"):
-            if f.name.startswith(("tile-", "interp-")):
+            if not args.keep and f.name.startswith(("tile-", "interp-")):
                 f.unlink()  # the lighting cold; PRT, terrain, impostors stay warm
         r = _child(args.scene, args.side, w, cache)
-        light = sum(v for k, v in r["task_seconds"].items() if k.startswith("lighting:"))
+        light = r["seconds"].get("lighting", 0.0)  # the lighting tasks' seconds, summed
         base = base or r["seconds"]["total"]
         print(
             json.dumps(
@@ -186,6 +190,7 @@ def scaling(args) -> None:
                     "workers": w,
                     "speedup": base / r["seconds"]["total"],
                     "lighting_task_seconds": light,
+                    "lighting_cpu_seconds": r.get("cpu_seconds", {}).get("lighting"),
                     **_pick(r),
                 }
             ),
@@ -213,6 +218,69 @@ def _pick(r: dict) -> dict:
     }
 
 
+def tile(args) -> None:
+    """One tile task in this fresh process: its seconds, its own peak memory (VmHWM after a
+    reset) and the bytes it takes in and gives back (pickled, what Ray moves)."""
+    import pickle
+    import tempfile
+
+    from lumifolia.bake.engine.tasks import peak_rss_mb
+    from lumifolia.envlight import tiles as tl
+    from lumifolia.envlight.prepare import choose_mode, scene_proxies
+    from lumifolia.scene import load_scene, resolve_scene
+
+    scene = load_scene(resolve_scene(args.scene))
+    mode = choose_mode(scene)
+    proxies = scene_proxies(scene)
+    settings = tl.lighting_settings(5, 128, mode)
+    base = tl.base_scene(scene)
+    key0 = tl.base_key(base, proxies, settings)
+    tiles = tl.plan_tiles(tl.instance_positions(scene), tl.TILE_SIZE, tl.HALO)
+    t = max(tiles, key=lambda t: len(t.receivers))
+    xf = tl.tile_transforms(scene, t)
+    rec = t.local_receivers
+    shared_bytes = len(pickle.dumps((base, proxies), protocol=5))
+    own_bytes = len(pickle.dumps((xf, rec), protocol=5))
+    before = peak_rss_mb()
+    del scene
+    import gc
+
+    gc.collect()
+    open("/proc/self/clear_refs", "w").write("5")
+    base_rss = peak_rss_mb()
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as d:
+        r = tl.compute_tile(base, proxies, xf, rec, settings, tl.tile_key(key0, xf, rec), d, 1)
+        secs = time.perf_counter() - t0
+        file_bytes = Path(r["path"]).stat().st_size
+    print(
+        json.dumps(
+            {
+                "what": "tile",
+                "scene": args.scene,
+                "tiles": len(tiles),
+                "receivers": len(t.receivers),
+                "members": len(t.members),
+                "receivers_per_tile_mean": float(np.mean([len(x.receivers) for x in tiles])),
+                "members_per_receiver": sum(len(x.members) for x in tiles)
+                / sum(len(x.receivers) for x in tiles),
+                "seconds_one_thread": secs,
+                "rss_before_mb": base_rss,
+                "tile_peak_rss_mb": peak_rss_mb(),
+                "tile_working_set_mb": peak_rss_mb() - base_rss,
+                "load_peak_rss_mb": before,
+                "bytes_shared_once": shared_bytes,
+                "bytes_in": own_bytes,
+                "bytes_out": len(pickle.dumps(r, protocol=5)),
+                "clusters": len(r["clustering"]["centroids"]),
+                "cache_file_bytes": file_bytes,
+                "loadavg": os.getloadavg(),
+            }
+        ),
+        flush=True,
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -227,8 +295,12 @@ def main() -> None:
     s.add_argument("--workers", default="1,2,4")
     s.add_argument("--cache", default="/tmp/bench_scaling_cache")
     s.add_argument("--clean", action="store_true")
+    s.add_argument("--no-warm", action="store_true", help="no local warm-up bake first")
+    s.add_argument("--keep", action="store_true", help="keep the lighting's tile files")
+    t = sub.add_parser("tile")
+    t.add_argument("--scene", default="meadow_100k")
     args = ap.parse_args()
-    {"halo": halo, "scaling": scaling}[args.cmd](args)
+    {"halo": halo, "scaling": scaling, "tile": tile}[args.cmd](args)
 
 
 if __name__ == "__main__":

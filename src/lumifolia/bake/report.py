@@ -37,6 +37,8 @@ def summary(baked: BakedScene) -> dict:
         "resumed_tasks": int(eng.get("resumed_tasks", 0)),
         "peak_rss_mb": float(eng.get("peak_rss_mb", 0.0)),
         "worker_peak_rss_mb": dict(eng.get("worker_peak_rss_mb", {})),
+        # CPU seconds per part, summed over its tasks' processes (wall time overlaps under Ray)
+        "cpu_seconds": dict(eng.get("cpu_seconds", {})),
         "seconds": dict(baked.timings),
         "cache_hits": hits,
         "parts": parts,

@@ -251,9 +251,9 @@ def _bake(scene, settings, runner, root: Path, progress, ctx) -> BakedScene:
     finally:
         bar.close()
 
+    part_of = {tk.key: tk.part for tk in tasks + tasks2}
     for key, o in done.items():
-        part = next(tk.part for tk in tasks + tasks2 if tk.key == key)
-        timings[part] = timings.get(part, 0.0) + o.seconds
+        timings[part_of[key]] = timings.get(part_of[key], 0.0) + o.seconds
 
     for sp in distinct:
         bs = by_model[id(sp.model)]
@@ -314,6 +314,12 @@ def _bake(scene, settings, runner, root: Path, progress, ctx) -> BakedScene:
                 "tasks": len(done),
                 "resumed_tasks": sum(o.cached for o in done.values()),
                 "task_seconds": {k: round(o.seconds, 3) for k, o in done.items()},
+                "cpu_seconds": {
+                    part: round(
+                        sum(o.cpu_seconds for k, o in done.items() if part_of[k] == part), 3
+                    )
+                    for part in set(part_of.values())
+                },
                 "worker_peak_rss_mb": {str(p): round(v, 1) for p, v in workers_rss.items()},
             },
         },

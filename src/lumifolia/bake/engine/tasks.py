@@ -38,6 +38,7 @@ class Outcome:
     seconds: float
     pid: int
     peak_rss_mb: float
+    cpu_seconds: float = 0.0  # this process's CPU time in the task (all its threads)
     extra: dict = field(default_factory=dict)
 
 
@@ -55,9 +56,10 @@ def peak_rss_mb() -> float:
 
 
 def execute(key: str, fn: Callable, *args) -> Outcome:
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     value, cached = fn(*args)
-    return Outcome(key, value, bool(cached), time.perf_counter() - t0, os.getpid(), peak_rss_mb())
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return Outcome(key, value, bool(cached), wall, os.getpid(), peak_rss_mb(), cpu)
 
 
 def task_failed(key: str, exc: BaseException) -> LumifoliaError:
