@@ -179,11 +179,8 @@ class GroundCoverGPU:
             return 0
         prog = programs.get(COVER_ORDER, "mesh", False, COVER_ORDER)
         setup(prog)
-        # the forward pass's per-draw extras the patches do not use (e.g. the crown volume's
-        # stand-in samplers, which need their own units): whatever it binds for the terrain
-        no_extras = getattr(forward_pass, "_volume", None)
-        if no_extras is not None:
-            no_extras(prog, gpu, None, False)
+        # no crown volume on the patches: its stand-in samplers bound on their own units
+        forward_pass._volume(prog, gpu, None, False)
         self.env.use(UNIT_ENV)
         idx = self.env_index(p)
         cols = np.ascontiguousarray(p.matrices.transpose(0, 2, 1).reshape(-1, 16))
