@@ -94,8 +94,7 @@ def _register_shadows(subparsers, add_json_flag, set_handler, float_in_range) ->
     s.add_argument(
         "--cell",
         type=float_in_range(1e-3, None),
-        help="grid cell in metres (default: 256 cells along the longer side, at least the "
-        "terrain's spacing)",
+        help="grid cell in metres (default: 256 cells along the longer side)",
     )
     s.add_argument(
         "--occluders",

@@ -2,7 +2,7 @@
 
 Method:
 - A grid of ground points over the terrain (cell centres; default 256 cells along the
-  longer side, at least the terrain's own spacing). Each point is put *on the traced
+  longer side). Each point is put *on the traced
   terrain mesh* (a ray cast down onto it, not the bilinear height grid, which can lie a few
   centimetres under the triangles on curved ground and would shadow itself), then lifted
   ``lift`` metres (2 cm: "ground").
@@ -93,7 +93,8 @@ def _grid(terrain, cell: float | None, max_cells: int):
 
     x0, x1, z0, z1 = terrain_extent(terrain)
     if cell is None:
-        cell = max(float(terrain.spacing), max(x1 - x0, z1 - z0) / max_cells)
+        # not clamped to the DEM's spacing: plants' shadows are finer than a 25 m DEM
+        cell = max(x1 - x0, z1 - z0) / max_cells
     if not np.isfinite(cell) or cell <= 0:
         raise LumifoliaError(f"--cell {cell}: must be a positive number of metres")
     cols = max(int(np.floor((x1 - x0) / cell)), 1)
