@@ -8,10 +8,12 @@ from lumifolia.plants.model import PlantModel
 
 
 def mesh_levels(model: PlantModel) -> list[PlantModel]:
-    """[level 0, level 1] meshes: the model and ``lumifolia.plants.simplify(model, 1)``.
+    """[level 0, level 1] meshes: the model and ``lumifolia.plants.simplify(model, 1)`` with its
+    leaf cards scaled to level 0's coverage (``lod.coverage.match_coverage``; cached).
 
     Falls back to the full mesh for level 1 when simplify fails on this model.
     """
+    from lumifolia.lod.coverage import match_coverage
     from lumifolia.plants import simplify
 
     try:
@@ -24,4 +26,5 @@ def mesh_levels(model: PlantModel) -> list[PlantModel]:
         return [model, model]
     if not simple.parts or simple.n_triangles == 0:
         return [model, model]
+    simple, _ = match_coverage(model, simple)
     return [model, simple]
