@@ -168,6 +168,7 @@ def main() -> None:
     ap.add_argument("scenes", nargs="*", default=["default"])
     ap.add_argument("--compare", action="store_true", help="time lumifolia compare end to end")
     ap.add_argument("--frame-cost", action="store_true", help="ms per frame, full vs baseline")
+    ap.add_argument("--rounds", type=int, default=7, help="--frame-cost: frames per variant")
     ap.add_argument("--quality", choices=["draft", "final"], default="draft")
     ap.add_argument("--width", type=int, default=320)
     ap.add_argument("--height", type=int, default=240)
@@ -176,7 +177,7 @@ def main() -> None:
     a = ap.parse_args()
     if a.frame_cost:
         for name in a.scenes:
-            print(json.dumps(bench_frame_cost(name, a.width, a.height)), flush=True)
+            print(json.dumps(bench_frame_cost(name, a.width, a.height, a.rounds)), flush=True)
         return
     if a.compare:
         for name in a.scenes:
