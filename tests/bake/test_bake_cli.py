@@ -54,6 +54,8 @@ def test_bake_cli_engine_options_are_checked_in_one_line(capsys, tmp_path):
         (("--workers", "2"), "--engine ray"),
         (("--engine", "ray", "--workers", "0"), "--workers"),
         (("--engine", "spark"), "--engine"),
+        # nothing listens on port 1: refused at once (Ray itself would retry for minutes)
+        (("--engine", "ray", "--address", "127.0.0.1:1"), "cannot reach the Ray cluster"),
     ):
         rc, _, err = _run(capsys, "grove", "--cache-dir", str(tmp_path), *argv, "--json")
         assert rc == 2, argv

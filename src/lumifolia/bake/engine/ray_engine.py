@@ -20,6 +20,11 @@ from lumifolia.errors import LumifoliaError
 # a local cluster's object store: the bake moves tiles of a few MB, not GBs (Ray's default is
 # 30 % of memory, too greedy on a shared machine)
 OBJECT_STORE_BYTES = 512 * 2**20
+# A worker process is replaced after this many tasks (Ray's max_calls): on meadow_1m a
+# worker's anonymous memory grew by ~40 MB a 10k-receiver tile task (allocator and library
+# caches: gc.collect() does not return it), so a long bake's workers would grow without
+# bound. A new worker costs a few seconds of imports against ~8 CPU s a tile task.
+MAX_CALLS = 10
 
 
 def _import_ray():
@@ -30,6 +35,22 @@ def _import_ray():
             "the ray engine needs Ray: pip install 'lumifolia[ray]' (or use --engine local)"
         ) from None
     return ray
+
+
+def _reachable(address: str, timeout: float = 5.0) -> None:
+    """Refuse an unreachable ``host:port`` at once: Ray itself retries for minutes."""
+    import socket
+
+    host, sep, port = address.rpartition(":")
+    if not sep or "://" in address or not port.isdigit():
+        return  # "auto", ray:// client addresses: Ray resolves them
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise LumifoliaError(
+            f"cannot reach the Ray cluster at {address}: {exc.strerror or exc} "
+            "(is `ray start --head` running there?)"
+        ) from None
 
 
 class RayRunner:
@@ -44,6 +65,7 @@ class RayRunner:
             if address is not None:
                 if workers is not None:
                     raise LumifoliaError("--workers is for a local Ray cluster, not --address")
+                _reachable(address)
                 try:
                     ray.init(address=address, **kwargs)
                 except (ConnectionError, RuntimeError, ValueError) as exc:
@@ -55,7 +77,7 @@ class RayRunner:
                 ray.init(num_cpus=n, object_store_memory=OBJECT_STORE_BYTES, **kwargs)
             self._owns = True
         self.workers = int(ray.cluster_resources().get("CPU", 1))
-        self._remote = ray.remote(num_cpus=1, max_retries=0)(execute)
+        self._remote = ray.remote(num_cpus=1, max_retries=0, max_calls=MAX_CALLS)(execute)
 
     def share(self, obj):
         return self._ray.put(obj)
