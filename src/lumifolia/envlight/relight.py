@@ -212,11 +212,11 @@ class RelightData:
 
     def cluster_maps(self, sky_sh: np.ndarray, sun=None) -> np.ndarray:
         """(C, n², 3) cluster maps under a sky's residual SH and its sun (``Sun`` or None)."""
-        L = _sky_input(sky_sh, self.n_in)
-        maps = np.einsum("crjk,jk->crk", self.sky_lo, L, optimize=True)
+        L = _sky_input(sky_sh, self.n_in).astype(np.float32)
+        maps = self._sky_product("sky_lo", L)
         hi = None
         if self.sky_hi is not None:
-            hi = np.einsum("hrjk,jk->hrk", self.sky_hi, L, optimize=True)
+            hi = self._sky_product("sky_hi", L)
         if sun is not None:
             w = self.sun_directions.weights(sun.direction)
             e = np.asarray(sun.irradiance, np.float64)[:3]
@@ -227,6 +227,21 @@ class RelightData:
         if hi is not None:
             maps = np.concatenate([maps, hi[self.high_of_cluster]], axis=1)
         return maps.astype(np.float32)
+
+    def _sky_product(self, name: str, L: np.ndarray) -> np.ndarray:
+        """(M, r, 3) = Σ_j op[m, r, j, c] L[j, c]: per channel one matrix-vector product on
+        a channel-major copy made once (einsum over the trailing channel axis was 6× slower
+        for the 100k scene's 6 570 clusters)."""
+        key = f"_{name}_by_channel"
+        t = self.__dict__.get(key)
+        if t is None:
+            t = np.ascontiguousarray(np.moveaxis(getattr(self, name), 3, 0))
+            self.__dict__[key] = t
+        m, r, n = t.shape[1:]
+        out = np.empty((m, r, 3), np.float32)
+        for c in range(3):
+            out[:, :, c] = (t[c].reshape(m * r, n) @ L[:, c]).reshape(m, r)
+        return out
 
     def _blend(self):
         """The (N, C) sparse matrix of interpolation weights (built once)."""
