@@ -3,6 +3,7 @@
     python benchmarks/bench_reference.py [SCENE ...] [--width 320 --height 240 --spp 32]
     python benchmarks/bench_reference.py --compare [SCENE] [--spp 64]
     python benchmarks/bench_reference.py --frame-cost [SCENE ...] [--width 320 --height 240]
+    python benchmarks/bench_reference.py --sun-split SCENE --out-dir DIR
 
 SCENE: a comparison scene name (backlit-shrub, front-tree, stand, tiny), a scene file, or
 "default" (the default meadow). Prints one JSON line per scene; the numbers go into
@@ -16,6 +17,11 @@ load average before and after (the machine is shared: wall time depends on the l
 its crown volumes, then frames of baseline, the paper's full model (glossy_indirect and
 crown_volume off), + glossy, + glossy + volume, interleaved round by round so the load hits
 all alike; median ms per frame (render + read back) and the ratios to baseline.
+
+--sun-split: where the leaves' excess comes from. Our full frame (glossy + volume, level 0)
+with and without the sun's direct light (the same bake, the sun's irradiance zeroed for the
+frame only), each over the reference's leaf luminance, all leaves and the darker half; DIR is
+a ``lumifolia compare SCENE --set lod=null`` output folder (its reference.exr, regions.png).
 """
 
 from __future__ import annotations
@@ -163,18 +169,70 @@ def bench_frame_cost(name: str, width: int, height: int, rounds: int = 7) -> dic
     }
 
 
+def bench_sun_split(name: str, out_dir: str, width: int, height: int) -> dict:
+    import dataclasses
+    from pathlib import Path
+
+    from PIL import Image
+
+    from lumifolia.bake import bake
+    from lumifolia.bake.volume_part import add_volumes
+    from lumifolia.baked import BakeSettings
+    from lumifolia.reference.commands import load_compare_scene
+    from lumifolia.reference.mitsuba_export import resolve_camera
+    from lumifolia.reference.pathtrace import read_exr
+    from lumifolia.render import RenderSettings
+    from lumifolia.render.frame import FrameRenderer
+
+    scene = load_compare_scene(name)
+    cam = resolve_camera(scene, None)
+    baked = add_volumes(bake(scene, BakeSettings.draft(), progress=False), progress=False)
+    sun = dataclasses.replace(scene.sky.sun, irradiance=np.zeros(3))
+    dark = dataclasses.replace(
+        baked, scene=dataclasses.replace(scene, sky=dataclasses.replace(scene.sky, sun=sun))
+    )
+    rs = RenderSettings(mode="full", glossy_indirect=True, lod=None)
+    r = FrameRenderer()
+    try:
+        full = r.render(baked, cam, width, height, rs)
+        nosun = r.render(dark, cam, width, height, rs)
+    finally:
+        r.release()
+    ref = read_exr(Path(out_dir) / "reference.exr")[..., :3]
+    reg = np.asarray(Image.open(Path(out_dir) / "regions.png"))[..., :3].astype(int)
+    leaf = np.all(np.abs(reg - [51, 179, 51]) <= 2, axis=-1)  # compare's leaf colour
+    w = np.array([0.2126, 0.7152, 0.0722])
+    lr, lf, ln = (x[leaf] @ w for x in (ref, full, nosun))
+    d = lr <= np.quantile(lr, 0.5)
+    return {
+        "scene": name,
+        "leaf_pixels": int(leaf.sum()),
+        "full_over_ref": float(lf.sum() / lr.sum()),
+        "no_sun_over_ref": float(ln.sum() / lr.sum()),
+        "sun_share_of_ours": float(1 - ln.sum() / lf.sum()),
+        "dark_half_full_over_ref": float(lf[d].sum() / lr[d].sum()),
+        "dark_half_no_sun_over_ref": float(ln[d].sum() / lr[d].sum()),
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("scenes", nargs="*", default=["default"])
     ap.add_argument("--compare", action="store_true", help="time lumifolia compare end to end")
     ap.add_argument("--frame-cost", action="store_true", help="ms per frame, full vs baseline")
     ap.add_argument("--rounds", type=int, default=7, help="--frame-cost: frames per variant")
+    ap.add_argument("--sun-split", action="store_true", help="leaf light with/without the sun")
+    ap.add_argument("--out-dir", default="compare_out", help="--sun-split: compare's folder")
     ap.add_argument("--quality", choices=["draft", "final"], default="draft")
     ap.add_argument("--width", type=int, default=320)
     ap.add_argument("--height", type=int, default=240)
     ap.add_argument("--spp", type=int, default=32)
     ap.add_argument("--spp-per-pass", type=int, default=16)
     a = ap.parse_args()
+    if a.sun_split:
+        for name in a.scenes:
+            print(json.dumps(bench_sun_split(name, a.out_dir, a.width, a.height)), flush=True)
+        return
     if a.frame_cost:
         for name in a.scenes:
             print(json.dumps(bench_frame_cost(name, a.width, a.height, a.rounds)), flush=True)
