@@ -47,7 +47,7 @@ def _skies(which: str, scene, order: int) -> list[tuple[str, object]]:
     from lumifolia.sky import load_skylight, physical_skylight
 
     out = []
-    if which in ("all", "captured") or "," in which or which.endswith(".hdr"):
+    if which in ("all", "captured") or "," in which or "_" in which:
         files = sorted(SKIES.glob("*.hdr")) + sorted(SKIES.glob("*.exr"))
         for f in files:
             if which in ("all", "captured") or f.stem in which.split(","):
@@ -55,7 +55,7 @@ def _skies(which: str, scene, order: int) -> list[tuple[str, object]]:
     where = terrain_location(scene.terrain) if scene.terrain is not None else None
     where = {k: where[k] for k in ("latitude", "longitude")} if where else HEIDELBERG
     for h in HOURS:
-        if which in ("all", "physical") or h in which.split(","):
+        if which in ("all", "physical") or h in which.split(",") or h == which:
             when = f"{DATE}T{h}+02:00"
             out.append((f"hosek {when}", physical_skylight(sh_order=order, when=when, **where)))
     return out
@@ -102,11 +102,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache", default="/tmp/bench_relight_cache")
     ap.add_argument("--members", type=int, default=8)
     ap.add_argument("--order", type=int, default=5)
+    ap.add_argument(
+        "--bake-sky", default=None, help="bake under this sky (a name as in --skies) instead"
+    )
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     say = lambda *x: print(*x, file=sys.stderr, flush=True)  # noqa: E731
 
     scene = load_scene(shipped_scene_path(a.scene))
+    if a.bake_sky:
+        scene = replace(scene, sky=_skies(a.bake_sky, scene, a.order)[0][1])
     n = sum(ps.count for ps in scene.species)
     cache = Path(a.cache) / a.scene
     cache.mkdir(parents=True, exist_ok=True)
