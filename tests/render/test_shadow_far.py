@@ -4,7 +4,8 @@ in a far cascade, still shadows the ground under it as densely as the full mesh 
 Both views are measured against the same ground truth: the ground point under each pixel
 tested towards the sun against the full tree with Embree (alpha-tested cut-outs). Near, the
 tree is drawn and cast at level 0 in the first cascades; far, it is an impostor (level 2)
-and its caster the impostor facing the sun with its baked depth, in the last cascade.
+and its caster the cheap far caster (render/shadow_pass.FarCasterDrawer) in the last
+cascade.
 """
 
 from __future__ import annotations
@@ -43,9 +44,11 @@ def _shadowed(fr, baked, cam, caster, lod):
 def test_far_impostor_caster_shadows_like_the_near_mesh(gl_ctx, small_tree):
     """The 6 m broadleaf, its shadow seen from 14 m (level 0, cascade 0–1) and from 110 m
     through a 12° lens (about 70 px: an impostor, cascade 3 of a 4-cascade split over the
-    300 m scene, 12 cm texels). Measured shadowed fraction of the footprint: near 0.716 vs the
-    ray cast's 0.714, far 0.702 vs 0.724. Tolerances: near 0.03, far 0.06 (the impostor's
-    silhouette comes from a 64-px atlas view and its depth from the baked depth)."""
+    300 m scene, 12 cm texels), there drawn by the cheap far caster (shadow_impostor.*: the
+    one atlas view nearest the sun). Measured shadowed fraction of the footprint: near 0.716
+    vs the ray cast's 0.714, far 0.683 vs 0.725 (the full 4-view impostor caster: 0.702).
+    Tolerances: near 0.03, far 0.06 (the silhouette comes from one 64-px atlas view, up to
+    ~13° off the sun, and its depth from the baked depth)."""
     from lumifolia.transfer.geometry import flatten
     from lumifolia.transfer.raycast import RayCaster, caster_for_model
 
