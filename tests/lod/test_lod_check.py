@@ -45,3 +45,21 @@ def test_levels_of_the_standin_tree_against_level0(gl_ctx):
         assert abs(lv["luminance_ratio"] - 1) < 0.05, lv
         assert abs(lv["coverage_ratio"] - 1) < 0.15, lv
         assert 0.0 < lv["flip"] < 0.5
+
+
+def test_lod_check_of_a_real_model(gl_ctx, tmp_path):
+    # Quaternius Tree_3 (real OBJ, cut-out leaf cards) through lumifolia lod check: draft
+    # bake, 16 views at 48², one sample per pixel. Level 1's coverage is matched to level 0's
+    # (lod.coverage: 1.15 before) and meets the 3 % goal; the luminance of level 1 and the
+    # impostor does not yet (measured at 64²: docs/lod_viewer.md), so those hold today's
+    # numbers with room for the view sampling at this size.
+    from lumifolia.lod.check import lod_check
+
+    r = lod_check("quaternius_tree_3", size=48, ctx=gl_ctx, cache_dir=tmp_path)
+    print(json.dumps(r["levels"], indent=1))
+    lv = {x["level"]: x for x in r["levels"]}
+    assert lv[0]["luminance_ratio"] == 1.0 and lv[0]["coverage_ratio"] == 1.0
+    assert abs(lv[1]["coverage_ratio"] - 1) < 0.03, lv[1]
+    assert abs(lv[1]["luminance_ratio"] - 1) < 0.15, lv[1]
+    assert abs(lv[2]["coverage_ratio"] - 1) < 0.15, lv[2]
+    assert abs(lv[2]["luminance_ratio"] - 1) < 0.2, lv[2]
