@@ -80,33 +80,29 @@ def test_relighter_relights_the_frame_and_times_it(place, tmp_path):
     from daylight.scenes import write_scene
     from lumifolia.bake import bake
     from lumifolia.baked import BakeSettings
-    from lumifolia.render.context import shared_context
-    from lumifolia.render.frame import FrameRenderer
+    from lumifolia.render.frame import default_renderer
     from lumifolia.render.settings import RenderSettings
     from lumifolia.scene import load_scene
 
     scene = load_scene(write_scene(tmp_path, "2026-06-21T12:00+02:00"))
     baked = bake(scene, BakeSettings.draft(lod=False))
-    r = FrameRenderer(shared_context())
-    try:
-        cam = next(iter(scene.cameras.values()))
-        settings = RenderSettings(msaa=1)
-        r.render(baked, cam, 96, 64, settings)
-        gpu = r._gpu
-        rel = Relighter(baked, r)
-        clock = TimeOfDay(place, start_time(scene, place), like=scene.sky)
-        means = {}
-        for hours in (0, 3, 6, 9):
-            clock.when = clock.start
-            clock.shift(hours=hours)
-            lit = rel.at(clock)
-            means[hours] = float(r.render(lit, cam, 96, 64, settings).mean())
-            assert r._gpu is gpu  # no re-upload
-        assert all(p["swapped"] for p in rel.parts_ms)
-        assert not np.allclose(lit.env_sh["plant"], baked.env_sh["plant"])
-        assert means[0] > 2.0 * means[9]  # 12:00 vs 21:00 CEST (sun ≈ +2°)
-        assert means[0] > means[3] > means[6] > means[9]
-        assert len(rel.ms) == 4 and all(ms > 0 for ms in rel.ms)
-        print("relight ms per slider step:", [round(m, 1) for m in rel.ms], rel.parts_ms[-1])
-    finally:
-        r.release()
+    r = default_renderer()  # the process's renderer, as render/animate use it
+    cam = next(iter(scene.cameras.values()))
+    settings = RenderSettings(msaa=1)
+    r.render(baked, cam, 96, 64, settings)
+    gpu = r._gpu
+    rel = Relighter(baked, r)
+    clock = TimeOfDay(place, start_time(scene, place), like=scene.sky)
+    means = {}
+    for hours in (0, 3, 6, 9):
+        clock.when = clock.start
+        clock.shift(hours=hours)
+        lit = rel.at(clock)
+        means[hours] = float(r.render(lit, cam, 96, 64, settings).mean())
+        assert r._gpu is gpu  # no re-upload
+    assert all(p["swapped"] for p in rel.parts_ms)
+    assert not np.allclose(lit.env_sh["plant"], baked.env_sh["plant"])
+    assert means[0] > 2.0 * means[9]  # 12:00 vs 21:00 CEST (sun ≈ +2°)
+    assert means[0] > means[3] > means[6] > means[9]
+    assert len(rel.ms) == 4 and all(ms > 0 for ms in rel.ms)
+    print("relight ms per slider step:", [round(m, 1) for m in rel.ms], rel.parts_ms[-1])

@@ -108,11 +108,15 @@ def run_bench(
 ) -> dict:
     from lumifolia.bake import bake
     from lumifolia.lod.select import LodSettings
-    from lumifolia.render import FrameRenderer, RenderSettings, create_context
+    from lumifolia.render import FrameRenderer, RenderSettings
+    from lumifolia.render.context import shared_context
     from lumifolia.viewer.scenes import view_bake_settings
 
     cases = cases or ["1", "100", "100k"]
-    ctx = create_context()
+    # the process's shared context, not a new one: a second standalone EGL context stays
+    # current after the bench, and every later GL call of the shared one (a test after an
+    # in-process `lumifolia bench`) went to the wrong context (GL_INVALID_VALUE/OPERATION)
+    ctx = shared_context()
     fr = FrameRenderer(ctx)
     result: dict = {
         "width": width,
