@@ -15,16 +15,26 @@ import moderngl
 import numpy as np
 
 
+def _box_axis(a: np.ndarray, axis: int) -> np.ndarray:
+    """Halve one axis the way GL sizes mip levels (floor(n / 2), at least 1): output texel i
+    averages input texels [⌊i·n/m⌋, ⌊(i+1)·n/m⌋), so an odd size's extra texel is shared
+    out instead of making the level one texel larger than GL allocates."""
+    n = a.shape[axis]
+    m = max(n // 2, 1)
+    if n == 2 * m:
+        shape = a.shape[:axis] + (m, 2) + a.shape[axis + 1 :]
+        return a.reshape(shape).mean(axis=axis + 1)
+    starts = (np.arange(m) * n) // m
+    counts = np.diff(np.append(starts, n)).astype(np.float64)
+    sums = np.add.reduceat(a, starts, axis=axis)
+    return sums / counts.reshape([-1 if k == axis else 1 for k in range(a.ndim)])
+
+
 def _downsample(a: np.ndarray) -> np.ndarray:
-    """2×2 box filter (odd sizes: the last row/column is repeated), at least 1×1."""
-    h, w = a.shape[:2]
-    if h % 2 and h > 1:
-        a = np.concatenate([a, a[-1:]], axis=0)
-    if w % 2 and w > 1:
-        a = np.concatenate([a, a[:, -1:]], axis=1)
-    h2, w2 = max(a.shape[0] // 2, 1), max(a.shape[1] // 2, 1)
-    fy, fx = a.shape[0] // h2, a.shape[1] // w2
-    return a.reshape(h2, fy, w2, fx, -1).mean(axis=(1, 3))
+    """2×2 box filter to GL's next mip size (odd sizes: boxes of 2 and 3 texels)."""
+    if a.ndim == 2:
+        a = a[..., None]
+    return _box_axis(_box_axis(a, 0), 1)
 
 
 def coverage(alpha: np.ndarray, cutoff: float) -> float:
