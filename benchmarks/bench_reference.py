@@ -130,7 +130,9 @@ FRAME_VARIANTS = {
 }
 
 
-def bench_frame_cost(name: str, width: int, height: int, rounds: int = 7) -> dict:
+def bench_frame_cost(
+    name: str, width: int, height: int, rounds: int = 7, max_instances: int = 0
+) -> dict:
     from lumifolia.bake import bake
     from lumifolia.bake.volume_part import add_volumes
     from lumifolia.baked import BakeSettings
@@ -141,6 +143,10 @@ def bench_frame_cost(name: str, width: int, height: int, rounds: int = 7) -> dic
 
     scene = load_compare_scene(None if name == "default" else name)
     cam = resolve_camera(scene, None)
+    if max_instances:  # compare's cut (reference/subset.py): its bake is then in the cache
+        from lumifolia.reference.subset import visible_nearest
+
+        scene = visible_nearest(scene, cam, width, height, max_instances)
     baked = add_volumes(bake(scene, BakeSettings.draft(), progress=False), progress=False)
     r = FrameRenderer()
     load0 = open("/proc/loadavg").read().split()[:3]
@@ -161,6 +167,7 @@ def bench_frame_cost(name: str, width: int, height: int, rounds: int = 7) -> dic
         "width": width,
         "height": height,
         "rounds": rounds,
+        "instances": int(sum(sp.count for sp in scene.species)),
         "ms_median": med,
         "ratio_to_baseline": {k: med[k] / med["baseline"] for k in med},
         "load_before": load0,
@@ -221,6 +228,7 @@ def main() -> None:
     ap.add_argument("--compare", action="store_true", help="time lumifolia compare end to end")
     ap.add_argument("--frame-cost", action="store_true", help="ms per frame, full vs baseline")
     ap.add_argument("--rounds", type=int, default=7, help="--frame-cost: frames per variant")
+    ap.add_argument("--max-instances", type=int, default=0, help="--frame-cost: compare's cut")
     ap.add_argument("--sun-split", action="store_true", help="leaf light with/without the sun")
     ap.add_argument("--out-dir", default="compare_out", help="--sun-split: compare's folder")
     ap.add_argument("--quality", choices=["draft", "final"], default="draft")
@@ -235,7 +243,8 @@ def main() -> None:
         return
     if a.frame_cost:
         for name in a.scenes:
-            print(json.dumps(bench_frame_cost(name, a.width, a.height, a.rounds)), flush=True)
+            res = bench_frame_cost(name, a.width, a.height, a.rounds, a.max_instances)
+            print(json.dumps(res), flush=True)
         return
     if a.compare:
         for name in a.scenes:
