@@ -40,7 +40,10 @@ class BakeSettings:
     impostor_grid / impostor_px: views per side of the hemi-octahedral grid, pixels a view.
     relight: keep the lighting part's relighting operator (``BakedScene.relight``), so
         ``lumifolia.bake.relight.relight`` puts the bake under another sky or hour in well
-        under a second instead of a lighting run (docs/relight.md: what it costs the bake).
+        under a second instead of a lighting run. Off by default: building it costs 1.6–5×
+        the lighting part (docs/relight.md), which a single still does not need (one relight
+        without it re-runs the lighting part, exactly); ``animate`` and the viewer's time
+        slider turn it on.
     relight_members: instances per cluster that represent it in the operator's ray pass
         (a cluster of at most this many is exact; docs/relight.md measures the error).
     """
@@ -53,7 +56,7 @@ class BakeSettings:
     lod: bool = True
     impostor_grid: int = 8
     impostor_px: int = 128
-    relight: bool = True
+    relight: bool = False
     relight_members: int = 8
 
     @classmethod

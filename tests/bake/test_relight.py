@@ -20,7 +20,7 @@ from lumifolia.envlight.relight import RelightData
 from lumifolia.scene.loader import uniform_sky
 from lumifolia.sky import load_skylight
 
-SETTINGS = replace(TINY, lod=False)
+SETTINGS = replace(TINY, lod=False, relight=True)
 
 
 @pytest.fixture(scope="module")

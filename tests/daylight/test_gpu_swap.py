@@ -22,7 +22,7 @@ from lumifolia.scene import load_scene
 def baked(tmp_path_factory):
     path = write_scene(tmp_path_factory.mktemp("swap"), "2026-06-21T09:00+02:00")
     scene = load_scene(path)
-    return bake(scene, BakeSettings.draft(lod=False))
+    return bake(scene, BakeSettings.draft(lod=False, relight=True))
 
 
 def test_swapped_frame_equals_a_fresh_upload(baked):

@@ -85,7 +85,7 @@ def test_relighter_relights_the_frame_and_times_it(place, tmp_path):
     from lumifolia.scene import load_scene
 
     scene = load_scene(write_scene(tmp_path, "2026-06-21T12:00+02:00"))
-    baked = bake(scene, BakeSettings.draft(lod=False))
+    baked = bake(scene, BakeSettings.draft(lod=False, relight=True))  # as the viewer bakes
     r = default_renderer()  # the process's renderer, as render/animate use it
     cam = next(iter(scene.cameras.values()))
     settings = RenderSettings(msaa=1)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from lumifolia.errors import LumifoliaError
@@ -226,7 +227,8 @@ def run_animate(args: argparse.Namespace) -> dict:
     camera = pick_camera(scene, args.camera)
     base = RenderSettings.draft if args.quality == "draft" else RenderSettings
     settings = base(mode=args.mode, msaa=args.msaa, aerial=True, ground_detail=True).validated()
-    baked = bake(scene, bake_settings(args, args.mode), progress=True)
+    # many frames under many skies: keep the relighting operator (one product per cluster)
+    baked = bake(scene, replace(bake_settings(args, args.mode), relight=True), progress=True)
     t_bake = time.perf_counter() - t_start
     r = animate(
         baked,

@@ -24,8 +24,10 @@ def load_view_scene(spec: str | Path | None) -> Scene:
 
 
 def view_bake_settings(envlight: bool = True, prt: bool = True) -> BakeSettings:
-    """Draft PRT (the interactive cases; the frame's shader cost is the same as final)."""
-    changes: dict = {"local_env": envlight}
+    """Draft PRT (the interactive cases; the frame's shader cost is the same as final); the
+    relighting operator with local environments, so the time-of-day keys relight in well
+    under a second."""
+    changes: dict = {"local_env": envlight, "relight": envlight}
     if not prt:
         changes.update(prt_samples=0, terrain_prt=False)
     return BakeSettings.draft(**changes)
