@@ -72,17 +72,12 @@ class GroundPass:
         self._cover: GroundCoverGPU | None = None
 
     def prepare(self, gpu: SceneGPU) -> None:
-        """Once per uploaded scene, before its first frame: the land-cover class weights
-        onto the terrain's vertices (the skirt and the cover are built when first drawn)."""
+        """Once per uploaded scene, before its first frame (the skirt and the cover are built
+        when first drawn; TerrainGPU already carries the land-cover weights)."""
         if self._gpu is gpu:
             return
         self.release()
         self._gpu = gpu
-        terrain = gpu.baked.scene.terrain
-        if terrain is None or gpu.terrain is None:
-            return
-        if getattr(terrain, "ground_weights", None) is not None:
-            set_terrain_weights(gpu.terrain, terrain.ground_weights)
 
     def _ensure_skirt(self, gpu: SceneGPU) -> None:
         self.prepare(gpu)

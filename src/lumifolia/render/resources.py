@@ -224,15 +224,11 @@ class InstanceSet:
 
 
 def ground_weights(terrain: Terrain) -> np.ndarray:
-    """(V, 4) ground-class weights per terrain vertex (lumifolia.ground.blend), from slope.
+    """(V, 4) ground-class weights per terrain vertex (lumifolia.ground.blend): the
+    land-cover raster's where the scene gave one (``terrain.ground_weights``), else slope."""
+    from lumifolia.ground.skirt import terrain_weights
 
-    The Terrain keeps no land-cover raster (a land-cover drape becomes per-vertex albedo or a
-    colour texture; ``meta["drape"]`` holds only its file), so slope is what there is."""
-    from lumifolia.ground import weights_from_slope
-    from lumifolia.terrain import slope_degrees
-
-    p = np.asarray(terrain.positions, np.float64)
-    return weights_from_slope(slope_degrees(terrain, p[:, 0], p[:, 2]))
+    return terrain_weights(terrain)
 
 
 class TerrainGPU:
