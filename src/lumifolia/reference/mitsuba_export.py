@@ -246,8 +246,17 @@ def export_scene(
     cam = resolve_camera(scene, camera)
     d: dict = {
         "type": "scene",
+        # volpath, not path: path's shadow rays (emitter sampling) stop at a `mask` BSDF's
+        # cut-out texels, so the sun (a delta light: emitter sampling only) never shone through
+        # a leaf card's transparent part — the reference cast whole cards' shadows
+        # (tests/reference/test_cutout_sun.py). volpath traces shadow rays through null
+        # interactions; without media it is the same estimator otherwise.
         # rr_depth = max_depth: Russian roulette adds noise in dark foliage; depth is bounded.
-        "integrator": {"type": "path", "max_depth": int(max_depth), "rr_depth": int(max_depth)},
+        "integrator": {
+            "type": "volpath",
+            "max_depth": int(max_depth),
+            "rr_depth": int(max_depth),
+        },  # fmt: skip
         "sensor": camera_sensor(cam, width, height, spp),
     }
     d.update(sky_emitters(scene))

@@ -31,7 +31,7 @@ from lumifolia.errors import InputFileError
 from lumifolia.scene.types import Camera, Scene
 
 # Bump when the exporter or the BSDF changes what a reference means.
-REFERENCE_VERSION = 3
+REFERENCE_VERSION = 4  # 4: volpath (the sun through cut-out texels)
 # Above this many plant instances Dr.Jit runs the path tracer in wavefront mode (loops and
 # virtual calls evaluated, not traced into one kernel). Measured on the default meadow (2,654
 # instances): traced symbolically, the shape dispatch inlines every instance's surface
