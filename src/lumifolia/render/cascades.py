@@ -25,6 +25,7 @@ class Cascade:
     texel_world: float  # world size of one shadow texel
     tile: tuple[float, float, float, float]  # atlas uv origin and size
     atlas_matrix: np.ndarray  # (4, 4) world → (atlas u, atlas v, depth in [0, 1])
+    split_near: float = 0.0  # near view depth of this slice
 
 
 def split_depths(near: float, far: float, count: int, lam: float) -> np.ndarray:
@@ -109,6 +110,57 @@ def fit_cascades(
                 texel_world=texel,
                 tile=tile,
                 atlas_matrix=bias @ proj @ lv,
+                split_near=float(splits[c]),
             )
         )
     return out
+
+
+def slice_casters(
+    view: np.ndarray,
+    fov_y_deg: float,
+    aspect: float,
+    cascade: Cascade,
+    sun_dir: np.ndarray,
+    centers: np.ndarray,
+    radii: np.ndarray,
+    floor_y: float,
+    pad_texels: float = 4.0,
+) -> np.ndarray:
+    """Which caster spheres can shadow a point of this cascade's slice of the view frustum.
+
+    A caster's shadow volume is its sphere swept away from the sun down to ``floor_y`` (the
+    scene's bottom): a capsule. It is kept unless both capsule ends lie beyond one of the
+    slice's six planes by more than the radius (conservative: a separating plane of the
+    sphere-swept segment). The light frustum alone keeps every caster in the orthographic
+    box around the slice's bounding sphere — far wider than the slice for a perspective
+    camera — so this drops the casters whose shadow falls only on what the cascade never
+    shades. ``pad_texels``: the receiver normal offset and PCF taps reach a few texels out.
+    Returns (N,) bool."""
+    if centers.shape[0] == 0:
+        return np.zeros(0, bool)
+    d = np.asarray(sun_dir, np.float64)
+    d = d / np.linalg.norm(d)
+    r = np.asarray(radii, np.float64) + pad_texels * cascade.texel_world
+    c = np.asarray(centers, np.float64)
+    length = np.maximum(c[:, 1] - floor_y, 0.0) / max(d[1], 0.05) + r
+    ends = [c, c - d[None, :] * length[:, None]]
+    rot, t = view[:3, :3], view[:3, 3]
+    ends = [e @ rot.T + t for e in ends]  # view space (look_at is rigid: distances kept)
+    ty = np.tan(np.radians(fov_y_deg) / 2.0)
+    tx = ty * aspect
+    # inside ⇔ every signed distance ≥ 0; view depth = −z
+    planes = [
+        (np.array([0.0, 0.0, -1.0]), -cascade.split_near),  # depth ≥ near
+        (np.array([0.0, 0.0, 1.0]), cascade.split_far),  # depth ≤ far
+        (np.array([-1.0, 0.0, -tx]) / np.hypot(1.0, tx), 0.0),  # x ≤ depth·tx
+        (np.array([1.0, 0.0, -tx]) / np.hypot(1.0, tx), 0.0),  # −x ≤ depth·tx
+        (np.array([0.0, -1.0, -ty]) / np.hypot(1.0, ty), 0.0),
+        (np.array([0.0, 1.0, -ty]) / np.hypot(1.0, ty), 0.0),
+    ]
+    keep = np.ones(c.shape[0], bool)
+    for n, off in planes:
+        out0 = ends[0] @ n + off < -r
+        out1 = ends[1] @ n + off < -r
+        keep &= ~(out0 & out1)
+    return keep

@@ -18,9 +18,9 @@ import numpy as np
 
 from lumifolia.baked import BakedScene
 from lumifolia.errors import LumifoliaError
-from lumifolia.lod.plan import plan_frame
+from lumifolia.lod.plan import Batch, plan_frame
 from lumifolia.render.camera import camera_matrices, scene_bounds
-from lumifolia.render.cascades import Cascade, fit_cascades
+from lumifolia.render.cascades import Cascade, fit_cascades, slice_casters
 from lumifolia.render.context import check_gl_error, shared_context
 from lumifolia.render.environment import ambient_irradiance
 from lumifolia.render.forward_pass import ForwardPass, FrameLights, Programs
@@ -176,6 +176,14 @@ class FrameRenderer:
             settings.lod,
             [c.light_view_proj for c in cascades],
         )
+        if cascades:
+            floor_y = float(scene_bounds(scene)[0, 1])
+            plan.casters = [
+                _slice_cull(
+                    cl, gpu.bounds, view, camera.fov_y_deg, aspect, c, sun.direction, floor_y
+                )
+                for cl, c in zip(plan.casters, cascades, strict=True)
+            ]
         casters = sum(b.count for cl in plan.casters for b in cl)
         if settings.mode == "depth":
             target.begin()
@@ -269,6 +277,22 @@ class FrameRenderer:
         self._gpu = self._target = self._shadow = None
         self.ground.release()
         self.forward.release()
+
+
+def _slice_cull(batches, bounds, view, fov_y_deg, aspect, cascade, sun_dir, floor_y):
+    """The cascade's caster batches less the instances whose shadow cannot reach its slice
+    (cascades.slice_casters)."""
+    out = []
+    for b in batches:
+        g = bounds.offsets[b.species] + b.indices
+        keep = slice_casters(
+            view, fov_y_deg, aspect, cascade, sun_dir, bounds.centers[g], bounds.radii[g], floor_y
+        )
+        if keep.all():
+            out.append(b)
+        elif keep.any():
+            out.append(Batch(b.species, b.level, b.indices[keep], b.fade[keep], b.side[keep]))
+    return out
 
 
 _default: FrameRenderer | None = None
