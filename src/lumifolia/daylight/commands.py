@@ -226,7 +226,9 @@ def run_animate(args: argparse.Namespace) -> dict:
         raise LumifoliaError(f"--to {args.t1} is before --from {args.t0}")
     camera = pick_camera(scene, args.camera)
     base = RenderSettings.draft if args.quality == "draft" else RenderSettings
-    settings = base(mode=args.mode, msaa=args.msaa, aerial=True, ground_detail=True).validated()
+    settings = base(
+        mode=args.mode, msaa=args.msaa, aerial=True, ground_detail=True, glossy_indirect=True
+    ).validated()
     # many frames under many skies: keep the relighting operator (one product per cluster)
     baked = bake(scene, replace(bake_settings(args, args.mode), relight=True), progress=True)
     t_bake = time.perf_counter() - t_start

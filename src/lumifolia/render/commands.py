@@ -71,6 +71,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-prt", action="store_true", help="unshadowed SH irradiance instead of PRT")
     p.add_argument("--no-translucency", action="store_true")
     p.add_argument("--no-normal-maps", action="store_true")
+    p.add_argument(
+        "--no-glossy-indirect",
+        dest="glossy_indirect",
+        action="store_false",
+        help="full mode: no white top layer reflecting the SH sky (the paper's diffuse-only PRT)",
+    )
     # On for stills (the product's look); RenderSettings keeps them off so the analytic
     # cases (vacuum, uniform grey ground) stay exact for library callers and tests.
     p.add_argument(
@@ -206,6 +212,7 @@ def run(args: argparse.Namespace) -> dict:
         ground_detail=args.ground_detail,
         skirt=args.skirt,
         ground_cover=args.ground_cover,
+        glossy_indirect=args.glossy_indirect,
         msaa=args.msaa,
         ev=args.ev,
     ).validated()

@@ -91,7 +91,11 @@ class ViewerApp:
             baked = bake(scene, settings, progress=True, cache_dir=cache_dir, ctx=self.ctx)
         self.baked = baked
         self.settings = RenderSettings(
-            lod=lod or LodSettings(), shadow_distance=shadow_distance, msaa=msaa, sky=True
+            lod=lod or LodSettings(),
+            shadow_distance=shadow_distance,
+            msaa=msaa,
+            sky=True,
+            glossy_indirect=True,  # the full model's sky term, as stills draw it
         )
         self.out_dir = Path(out_dir)
         self.renderer = FrameRenderer(self.ctx)
