@@ -39,15 +39,21 @@ def _cameras(cam0, frames: int):
     return out
 
 
+CPU_MS: list[float] = []  # process CPU time per timed frame (all llvmpipe threads)
+
+
 def _time(draw, ctx, cams) -> list[float]:
+    """Wall ms per frame; the process CPU ms go to CPU_MS: on the shared VM the load moves
+    between runs, and CPU time (the work done) compares across them where wall time can't."""
     draw(cams[0])
     ctx.finish()
     ms = []
     for cam in cams[1:]:
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         draw(cam)
         ctx.finish()
         ms.append((time.perf_counter() - t) * 1000.0)
+        CPU_MS.append((time.process_time() - c) * 1000.0)
     return ms
 
 
@@ -89,6 +95,7 @@ def worker(kind: str, scene_name: str, width: int, height: int, frames: int, mod
     return {
         "median_ms": float(np.median(ms)),
         "frames_ms": ms,
+        "median_cpu_ms": float(np.median(CPU_MS)),
         "prepare_s": prep,
         "per_level": levels,
     }
@@ -131,6 +138,12 @@ def main() -> None:
         ok = all("median_ms" in row.get(k, {}) for k in ("new_full", "new_baseline", "old_lod"))
         if ok:
             row["new_over_old"] = row["new_full"]["median_ms"] / row["old_lod"]["median_ms"]
+            row["new_over_old_cpu"] = (
+                row["new_full"]["median_cpu_ms"] / row["old_lod"]["median_cpu_ms"]
+            )
+            row["full_over_baseline_cpu"] = (
+                row["new_full"]["median_cpu_ms"] / row["new_baseline"]["median_cpu_ms"]
+            )
             row["full_over_baseline"] = (
                 row["new_full"]["median_ms"] / row["new_baseline"]["median_ms"]
             )
