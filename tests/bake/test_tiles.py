@@ -145,3 +145,35 @@ def test_tiled_bake_lights_every_instance(tmp_path, monkeypatch):
     )
     for sp in scene.species:
         assert np.array_equal(again.environment(sp.name), b.environment(sp.name))
+
+
+def test_tiled_bake_keeps_a_relight_operator(tmp_path, monkeypatch):
+    """relight=True on a tiled bake: the operator over the merged clustering; relit under the
+    baked sky it gives back the baked environments as closely as the untiled bake's operator
+    does (at these tiny settings both are ~3 % off on average, ~10-14 % facing down)."""
+    from lumifolia.bake.relight import relight
+    from lumifolia.envlight.metrics import irradiance_features
+
+    def errors(b):
+        lit = relight(b, b.scene.sky, cache_dir=tmp_path)
+        out = []
+        for sp in b.scene.species:
+            e0 = irradiance_features(b.environment(sp.name).astype(np.float64)).mean(0)
+            e1 = irradiance_features(lit.environment(sp.name).astype(np.float64)).mean(0)
+            out.append(np.abs(e1 - e0) / np.abs(e0))
+        return np.concatenate(out)
+
+    scene = stand_scene()
+    settings = replace(TINY, lod=False, relight=True)
+    untiled = errors(bake(scene, settings, cache_dir=tmp_path / "untiled"))
+    monkeypatch.setattr(tl, "MIN_TILED_INSTANCES", 10)
+    monkeypatch.setattr(tl, "TILE_SIZE", 6.0)
+    monkeypatch.setattr(tl, "HALO", 3.0)
+    b = bake(scene, settings, cache_dir=tmp_path)
+    assert b.report["lighting"]["tiles"] == 9
+    assert b.relight is not None
+    tiled = errors(b)
+    assert tiled.mean() < 0.05 and tiled.max() < 0.2, tiled
+    assert tiled.mean() <= 1.5 * untiled.mean() + 0.005, (tiled, untiled)
+    off = bake(scene, replace(TINY, lod=False), cache_dir=tmp_path)
+    assert off.relight is None

@@ -29,7 +29,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from lumifolia.bake.engine.tasks import Outcome, peak_rss_mb
-from lumifolia.bake.parts import bake_levels
+from lumifolia.bake.parts import bake_levels, bake_relight
 from lumifolia.baked import BakedScene, BakedSpecies, BakeSettings
 from lumifolia.cache import default_cache_dir, ensure_writable_dir
 from lumifolia.errors import LumifoliaError
@@ -280,6 +280,10 @@ def _bake(scene, settings, runner, root: Path, progress, ctx) -> BakedScene:
         if lighting is not None:
             env_sh, lighting_stats, lfiles = lighting.result(done)
             files.update(lfiles)
+            # the operator over the merged clustering (driver side; None with relight off)
+            relight_data = bake_relight(
+                scene, settings, root / "envlight", lighting.merged, progress=progress is True
+            )
             mine = [o.cached for k, o in done.items() if k.startswith("lighting:")]
             hits["lighting"] = all(mine)
         else:
