@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
-import moderngl
 import pytest
+
+from lumifolia.render.context import shared_context
 
 
 @pytest.fixture(scope="session")
 def gl_ctx():
-    ctx = moderngl.create_context(standalone=True, backend="egl", require=330)
-    yield ctx
-    ctx.release()
+    """The process's shared context: a second standalone context would become current on
+    creation and leave every later test's shared-context GL calls in the wrong context
+    (GL_INVALID_OPERATION / INVALID_VALUE after the forward and shadow passes)."""
+    return shared_context()
 
 
 @pytest.fixture(autouse=True)
