@@ -62,9 +62,8 @@ def _ease(t: np.ndarray) -> np.ndarray:
 def terrain_weights(terrain: Terrain) -> np.ndarray:
     """(V, 4) class weights of the terrain's vertices: the land-cover raster's where the
     scene gave one (``terrain.ground_weights``), else from slope."""
-    w = getattr(terrain, "ground_weights", None)
-    if w is not None:
-        return np.asarray(w, np.float64)
+    if terrain.ground_weights is not None:
+        return np.asarray(terrain.ground_weights, np.float64)
     from lumifolia.terrain import slope_degrees
 
     p = np.asarray(terrain.positions, np.float64)
@@ -122,6 +121,7 @@ def build_skirt(
     # (b, c, d) turn counter-clockwise seen from +y like the terrain's own triangles
     faces = np.concatenate([np.stack([a, b, c], 1), np.stack([b, d, c], 1)]).astype(np.int32)
     normals = _vertex_normals(pos, faces)
+    weights = weights.astype(np.float32)
     t = Terrain(
         positions=pos.astype(np.float32),
         normals=normals.astype(np.float32),
@@ -131,10 +131,11 @@ def build_skirt(
         origin=terrain.origin,
         spacing=terrain.spacing,
         uvs=None,
+        ground_weights=weights,  # TerrainGPU uploads these instead of slope weights
         meta={"skirt": {"reach_m": reach, "rings": int(rings), "edge_vertices": int(m)}},
     )
     plane = HorizonPlane(h_mean, tuple(float(c) for c in alb_mean))
-    return Skirt(t, weights.astype(np.float32), plane)
+    return Skirt(t, weights, plane)
 
 
 def _vertex_normals(pos: np.ndarray, faces: np.ndarray) -> np.ndarray:

@@ -16,7 +16,6 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from lumifolia.errors import LumifoliaError
 from lumifolia.ground.skirt import Skirt, build_skirt
 from lumifolia.render.cascades import Cascade
 from lumifolia.render.forward_pass import FrameLights, Programs, draw_terrain
@@ -26,25 +25,6 @@ from lumifolia.render.scene_gpu import SceneGPU
 from lumifolia.render.settings import RenderSettings
 from lumifolia.render.shader_units import UNIT_SHADOW
 from lumifolia.render.shaderlib import set_uniform
-
-# TerrainGPU's interleaved vertex: position 3, normal 3, tangent 4, uv 2, albedo 3, weights 4
-_TERRAIN_FLOATS = 19
-_WEIGHTS_AT = 15
-
-
-def set_terrain_weights(tg: TerrainGPU, weights: np.ndarray) -> None:
-    """Replace the class weights of a TerrainGPU's vertex buffer (the last four floats of
-    each vertex): TerrainGPU computes them from slope; the skirt and land cover have theirs."""
-    w = np.asarray(weights, np.float32)
-    n = tg.vbo.size // (4 * _TERRAIN_FLOATS)
-    if w.shape != (n, 4) or tg.vbo.size != n * 4 * _TERRAIN_FLOATS:
-        raise LumifoliaError(
-            f"terrain vertex buffer of {tg.vbo.size} bytes does not hold {w.shape[0]} vertices "
-            f"of {_TERRAIN_FLOATS} floats (render/resources.py TerrainGPU changed its layout)"
-        )
-    data = np.frombuffer(tg.vbo.read(), np.float32).reshape(n, _TERRAIN_FLOATS).copy()
-    data[:, _WEIGHTS_AT:] = w
-    tg.vbo.write(data.tobytes())
 
 
 class _SkirtView:
@@ -85,7 +65,6 @@ class GroundPass:
             return
         self._skirt = build_skirt(gpu.baked.scene.terrain)
         self._skirt_gpu = TerrainGPU(self.ctx, self._skirt.terrain, None, gpu.terrain.order)
-        set_terrain_weights(self._skirt_gpu, self._skirt.weights)
 
     @property
     def skirt(self) -> Skirt | None:

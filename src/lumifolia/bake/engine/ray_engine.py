@@ -28,13 +28,9 @@ MAX_CALLS = 10
 
 
 def _import_ray():
-    try:
-        import ray
-    except ImportError:  # an optional third-party engine, not one of our modules
-        raise LumifoliaError(
-            "the ray engine needs Ray: pip install 'lumifolia[ray]' (or use --engine local)"
-        ) from None
-    return ray
+    from lumifolia.optional import require
+
+    return require("ray", "ray", "the ray bake engine (or use --engine local)")
 
 
 def _reachable(address: str, timeout: float = 5.0) -> None:
