@@ -86,3 +86,36 @@ def test_require_lets_a_broken_installed_package_fail_loudly(tmp_path, monkeypat
     monkeypatch.syspath_prepend(str(tmp_path))
     with pytest.raises(ModuleNotFoundError, match="brokenpkg_h16_missing_dependency"):
         optional.require("brokenpkg_h16", "x", "y")
+
+
+def test_building_the_cli_loads_no_renderer_kernels_or_path_tracer():
+    """`lumifolia --help` builds every area's parser: it must not import the renderer (moderngl),
+    the Numba kernels or Mitsuba's Dr.Jit (packages export lazily, lumifolia.lazy_exports)."""
+    code = (
+        "import sys, json; from lumifolia.cli import build_parser; build_parser(); "
+        "print(json.dumps(sorted(m for m in ('moderngl', 'numba', 'drjit', 'mitsuba', 'embreex') "
+        "if m in sys.modules)))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert json.loads(out.stdout) == []
+
+
+def test_lazy_package_exports_are_the_modules_objects():
+    import lumifolia.bake
+    import lumifolia.reference
+    import lumifolia.render
+    import lumifolia.transfer
+    from lumifolia.bake.run import bake
+    from lumifolia.reference.pathtrace import render_reference
+    from lumifolia.render.frame import FrameRenderer
+    from lumifolia.render.tonemap import tonemap
+    from lumifolia.transfer.compute import run_transfer
+
+    assert lumifolia.bake.bake is bake
+    assert lumifolia.reference.render_reference is render_reference
+    assert lumifolia.render.FrameRenderer is FrameRenderer
+    assert callable(lumifolia.render.tonemap) and lumifolia.render.tonemap is tonemap
+    assert lumifolia.transfer.run_transfer is run_transfer
+    assert "RenderSettings" in dir(lumifolia.render)
+    with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
+        lumifolia.render.nonexistent  # noqa: B018

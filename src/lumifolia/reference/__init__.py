@@ -4,7 +4,8 @@ Entry points (docs/reference.md):
 
 - ``export_scene(scene, camera, width, height, spp)`` → Mitsuba scene dict (``mi.load_dict``);
 - ``render_reference(scene, camera, width, height, spp)`` → ReferenceResult (cached, resumable);
-- ``compare(scene, camera, width, height, spp, out_dir)`` → metrics dict + files;
+- ``lumifolia.reference.compare.compare(scene, camera, width, height, spp, out_dir)`` →
+  metrics dict + files (a submodule's name, so not re-exported here);
 - ``lumifolia.reference.metrics``: FLIP (HDR/LDR), relMSE, SSIM, region luminance;
 - ``lumifolia.reference.scenes.build(name)``: backlit-shrub, front-tree, stand, tiny.
 
@@ -13,15 +14,26 @@ Mitsuba is imported lazily, so importing this package is cheap.
 
 from __future__ import annotations
 
-from lumifolia.reference.compare import compare
-from lumifolia.reference.mitsuba_export import REGION_CODES, export_scene, load_mitsuba_scene
-from lumifolia.reference.pathtrace import ReferenceResult, render_reference
-from lumifolia.reference.variant import ensure_variant
+from lumifolia.lazy_exports import lazy_exports
+
+# imported on first use: every CLI command imports this package, and ``lumifolia --help``
+# must not load the renderer, Numba or Mitsuba
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        "REGION_CODES": "mitsuba_export",
+        "export_scene": "mitsuba_export",
+        "load_mitsuba_scene": "mitsuba_export",
+        "ReferenceResult": "pathtrace",
+        "render_reference": "pathtrace",
+        "ensure_variant": "variant",
+    },
+)
+
 
 __all__ = [
     "REGION_CODES",
     "ReferenceResult",
-    "compare",
     "ensure_variant",
     "export_scene",
     "load_mitsuba_scene",

@@ -11,12 +11,26 @@
 See docs/render.md for the passes, the shading maths and measured numbers.
 """
 
-from lumifolia.render.camera import auto_camera
-from lumifolia.render.context import create_context, shared_context
-from lumifolia.render.frame import FrameRenderer, default_renderer, render_scene
-from lumifolia.render.image_io import save_image
-from lumifolia.render.settings import RenderSettings
+from lumifolia.lazy_exports import lazy_exports
+
+# tonemap is also a submodule's name: imported eagerly (numpy only) so it means the function
 from lumifolia.render.tonemap import exposure_scale, tonemap
+
+# imported on first use: every CLI command imports this package, and ``lumifolia --help``
+# must not load the renderer, Numba or Mitsuba
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        "auto_camera": "camera",
+        "create_context": "context",
+        "shared_context": "context",
+        "FrameRenderer": "frame",
+        "default_renderer": "frame",
+        "render_scene": "frame",
+        "save_image": "image_io",
+        "RenderSettings": "settings",
+    },
+)
 
 
 def default_stage(sky=None, plant=None):  # noqa: ANN001, ANN201 - thin lazy wrapper
