@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from bake.scenes import TINY, snapshot, two_species_scene
+from bake.scenes import TINY, snapshot, stand_scene, two_species_scene
 from lumifolia.bake import bake
 from lumifolia.bake.parts import ENV_DIRECTIONS
 from lumifolia.bake.relight import relight
@@ -39,6 +39,18 @@ def baked_sunny(tmp_path_factory, shared_data):
         shared_data / "skies" / "kloofendal_48d_partly_cloudy_puresky_1k.hdr", sh_order=3
     )
     return bake(replace(two_species_scene(), sky=sky), SETTINGS, cache_dir=root), root
+
+
+@pytest.fixture(scope="module")
+def stand_sunny(tmp_path_factory, shared_data):
+    """42 plants (a 6 × 6 stand and grass) baked relightable under kloofendal, every member
+    representing its cluster (so the operator is exact at a stored sun direction)."""
+    root = tmp_path_factory.mktemp("relight_stand")
+    sky = load_skylight(
+        shared_data / "skies" / "kloofendal_48d_partly_cloudy_puresky_1k.hdr", sh_order=3
+    )
+    settings = replace(SETTINGS, relight_members=64)
+    return bake(replace(stand_scene(), sky=sky), settings, cache_dir=root), root
 
 
 def _env_snapshot(b):
@@ -88,6 +100,35 @@ def test_relit_equals_a_fresh_bake(baked, tmp_path):
     for name in b.env_sh:
         np.testing.assert_allclose(out.env_sh[name], fresh.env_sh[name], rtol=1e-4, atol=1e-4)
     assert t_relight < 0.5
+
+
+@pytest.mark.parametrize(
+    "name,ring,azimuth", [("noon_grass_1k.hdr", 3, 5), ("quarry_01_1k.hdr", 1, 2)]
+)
+def test_relightable_bakes_share_clusters_relit_equals_fresh(
+    stand_sunny, shared_data, tmp_path, name, ring, azimuth
+):
+    """Relightable bakes cluster on the sky-independent signature: a fresh bake under
+    another captured sky (its sun moved to a stored direction) has the very same clusters
+    and interpolation weights as the bake under kloofendal, and relighting that bake to the
+    new sky gives the fresh bake's environments to 1e-4 — though the light changed a lot."""
+    from lumifolia.envlight.sundirs import SunDirections
+
+    b, _ = stand_sunny
+    sky = load_skylight(shared_data / "skies" / name, sh_order=3)
+    sd = SunDirections()
+    d = sd.directions()[ring * sd.n_azimuth + azimuth].astype(np.float32)
+    sky = replace(sky, sun=replace(sky.sun, direction=d))
+    fresh = bake(replace(b.scene, sky=sky), b.settings, cache_dir=tmp_path)
+    assert fresh.report["lighting"]["clusters"] == b.report["lighting"]["clusters"]
+    assert 1 < b.report["lighting"]["clusters"] < 30  # clusters with several members
+    assert np.array_equal(fresh.relight.index, b.relight.index)
+    assert np.array_equal(fresh.relight.weights, b.relight.weights)
+    out = relight(b, sky)
+    scale = max(np.abs(v).max() for v in fresh.env_sh.values())
+    for k in b.env_sh:
+        np.testing.assert_allclose(out.env_sh[k], fresh.env_sh[k], rtol=1e-4, atol=1e-4 * scale)
+        assert np.abs(out.env_sh[k] - b.env_sh[k]).max() > 0.05 * scale
 
 
 def _err(a, b):
@@ -146,7 +187,12 @@ def test_bake_relight_for_an_outside_clustering(baked, tmp_path):
 
     b, root = baked
     cl = prepare_scene_lighting(
-        b.scene, 3, n_dirs=ENV_DIRECTIONS, cache_dir=root / "envlight", progress=False
+        b.scene,
+        3,
+        n_dirs=ENV_DIRECTIONS,
+        cache_dir=root / "envlight",
+        progress=False,
+        relightable=True,
     ).clustering
     rd = bake_relight(b.scene, SETTINGS, tmp_path, cl)
     assert list(tmp_path.glob("relight-*.npz"))  # computed here, not taken from the bake's

@@ -66,7 +66,7 @@ def stand(shared_data, tmp_path_factory):
     part = scene_lighting_part(
         s,
         ORDER,
-        threshold=0.01,
+        threshold=0.05,
         n_dirs=DIRS,
         cache_dir=cache,
         progress=False,
@@ -74,7 +74,7 @@ def stand(shared_data, tmp_path_factory):
         grid_columns=MAX_COLUMNS,
     )
     r = prepare_scene_lighting(
-        s, ORDER, threshold=0.01, n_dirs=DIRS, cache_dir=cache, progress=False
+        s, ORDER, threshold=0.05, n_dirs=DIRS, cache_dir=cache, progress=False, relightable=True
     )
     return s, part, r.clustering, cache
 

@@ -87,18 +87,24 @@ class LightingPart:
 
 
 def bake_lighting(
-    scene: Scene, settings: BakeSettings, cache_dir: Path, progress: bool
+    scene: Scene, settings: BakeSettings, cache_dir: Path, progress: bool, operator: bool = True
 ) -> LightingPart:
     """Interpolated local environments per species, the clustering's numbers, whether from
-    the cache, the cache files, and (``settings.relight``) the relighting operator."""
+    the cache, the cache files, and (``settings.relight``) the relighting operator.
+
+    A relightable bake (``settings.relight``) clusters on the sky-independent signature
+    (envlight/signature.py), so bakes under every sky share clusters and weights;
+    ``operator=False`` keeps that clustering but skips the operator (``bake.relight``'s
+    re-run of a relightable bake whose operator is gone)."""
     r = scene_lighting_part(
         scene,
         settings.sh_order,
         n_dirs=ENV_DIRECTIONS,
         cache_dir=cache_dir,
         progress=progress,
-        relight=settings.relight,
+        relight=settings.relight and operator,
         relight_members=settings.relight_members,
+        relightable=settings.relight,
     )
     stats = dict(r.stats)
     if r.relight is not None:

@@ -48,6 +48,7 @@ def relight(
     from lumifolia.bake.parts import bake_lighting
 
     root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    settings = replace(baked.settings, relight=False)
-    env_sh = bake_lighting(scene, settings, root / "envlight", progress).env_sh
+    # the bake's own clustering rule (a relightable bake's signature), without the operator
+    env_sh = bake_lighting(scene, baked.settings, root / "envlight", progress, operator=False)
+    env_sh = env_sh.env_sh
     return replace(baked, scene=scene, env_sh=env_sh)

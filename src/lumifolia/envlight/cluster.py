@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lumifolia.envlight.metrics import FLOOR, irradiance_features
+from lumifolia.envlight.metrics import FLOOR, grouped_rel_error, irradiance_features
 
 
 @dataclass
@@ -57,6 +57,11 @@ class Clustering:
     low_order: int | None = None
     high: Clustering | None = None
     high_of_cluster: np.ndarray | None = None
+    # clustered on other features than the maps' irradiance (a relightable bake's
+    # sky-independent signature, envlight/signature.py): each cluster's mean features
+    # (C, F), ``feature_groups`` lightings side by side; interpolation's similarity uses them
+    features: np.ndarray | None = None
+    feature_groups: int = 1
 
     @property
     def n_clusters(self) -> int:
@@ -99,16 +104,18 @@ class Clustering:
         return self.node_leaf[node]
 
 
-def _member_errors(feat: np.ndarray, mean: np.ndarray) -> np.ndarray:
+def _member_errors(feat: np.ndarray, mean: np.ndarray, groups: int = 1) -> np.ndarray:
+    if groups > 1:
+        return grouped_rel_error(np.broadcast_to(mean[None], feat.shape), feat, groups)
     denom = np.maximum(feat, FLOOR * np.maximum(feat.max(axis=1, keepdims=True), 1e-12))
     return (np.abs(feat - mean[None]) / denom).mean(axis=1)
 
 
-def _cluster_error(feat: np.ndarray, criterion: str) -> tuple[float, np.ndarray]:
+def _cluster_error(feat: np.ndarray, criterion: str, groups: int = 1) -> tuple[float, np.ndarray]:
     mean = feat.mean(axis=0)
     if len(feat) <= 1:
         return 0.0, mean
-    e = _member_errors(feat, mean)
+    e = _member_errors(feat, mean, groups)
     return float(e.max() if criterion == "max" else e.mean()), mean
 
 
@@ -129,6 +136,8 @@ def cluster_environments(
     length_scale: float = 50.0,
     high_band_factor: float | None = None,
     low_order: int = 3,
+    features: np.ndarray | None = None,
+    feature_groups: int = 1,
 ) -> Clustering:
     """Iterated partitioning of instances at ``positions`` (N, 3) with environments (N, n², 3).
 
@@ -140,12 +149,22 @@ def cluster_environments(
     one (nested), so each fine cluster has exactly one coarse cluster. ``storage_bytes``
     counts what is really stored (low bands of the fine clusters, high bands of the coarse
     ones, both centroid sets, the table). Threshold 0 stays exact.
+
+    ``features`` (N, F): cluster on these instead of the environments' irradiance (a
+    relightable bake's sky-independent signature, envlight/signature.py): ``feature_groups``
+    lightings' irradiance features side by side, a member's error the largest over the
+    lightings (each relative to its own light). The maps are still the environments' means.
     """
     if criterion not in ("mean", "max"):
         raise ValueError(f"unknown cluster error criterion {criterion!r} (mean, max)")
     pos = np.asarray(positions, np.float64)
     n = len(pos)
-    feat = irradiance_features(envs)
+    if features is None:
+        feat, groups = irradiance_features(envs), 1
+    else:
+        feat, groups = np.asarray(features, np.float64), int(feature_groups)
+        if feat.shape[0] != n or feat.shape[1] % groups:
+            raise ValueError(f"features {feat.shape} for {n} instances in {groups} groups")
     # split space: position / length_scale, plus (feature_weight > 0) log irradiance on the normals
     split_space = pos / length_scale
     if feature_weight > 0 and n:
@@ -164,7 +183,7 @@ def cluster_environments(
         children.append([-1, -1])
         leaf_of.append(-1)
         members[nid] = idx
-        errs[nid], _ = _cluster_error(feat[idx], criterion)
+        errs[nid], _ = _cluster_error(feat[idx], criterion, groups)
         return nid
 
     heap: list[tuple[float, int]] = []
@@ -203,7 +222,7 @@ def cluster_environments(
         heapq.heappush(heap, (-errs[a], a))
         heapq.heappush(heap, (-errs[b], b))
     labels = np.full(n, -1, np.int64)
-    cents, maps, rad, cerr = [], [], [], []
+    cents, maps, rad, cerr, cfeat = [], [], [], [], []
     for cid, nid in enumerate(sorted(done)):
         idx = members[nid]
         leaf_of[nid] = cid
@@ -213,6 +232,7 @@ def cluster_environments(
         maps.append(envs[idx].astype(np.float64).mean(axis=0))
         rad.append(float(np.sqrt(((pos[idx] - c) ** 2).sum(1).mean())))
         cerr.append(errs[nid])
+        cfeat.append(feat[idx].mean(axis=0))
     order = envs.shape[1]
     maps_arr = np.asarray(maps, np.float32).reshape(-1, order, 3)
     high, high_of = None, None
@@ -226,6 +246,8 @@ def cluster_environments(
             max_clusters,
             feature_weight,
             length_scale,
+            features=features,
+            feature_groups=feature_groups,
         )
         # nested partitions: every member of a fine cluster is in the same coarse cluster;
         # take the most common one (only differs from "the" one when max_clusters cut the run)
@@ -256,6 +278,8 @@ def cluster_environments(
         low_order=low_order if high is not None else None,
         high=high,
         high_of_cluster=high_of,
+        features=None if features is None else np.asarray(cfeat).reshape(-1, feat.shape[1]),
+        feature_groups=groups,
     )
 
 
@@ -282,6 +306,9 @@ def clustering_to_arrays(cl: Clustering, prefix: str = "") -> dict[str, np.ndarr
         [cl.threshold, 1.0 if cl.criterion == "max" else 0.0, float(cl.positional)]
     )
     out[prefix + "low_order"] = np.array(-1 if cl.low_order is None else cl.low_order)
+    if cl.features is not None:
+        out[prefix + "features"] = np.asarray(cl.features)
+        out[prefix + "feature_groups"] = np.array(cl.feature_groups)
     if cl.high is not None:
         out[prefix + "high_of_cluster"] = np.asarray(cl.high_of_cluster)
         out.update(clustering_to_arrays(cl.high, prefix + "high."))
@@ -303,6 +330,8 @@ def clustering_from_arrays(d, prefix: str = "") -> Clustering:
         low_order=None if low < 0 else low,
         high=high,
         high_of_cluster=None if high is None else np.asarray(d[prefix + "high_of_cluster"]),
+        features=np.asarray(d[prefix + "features"]) if prefix + "features" in d else None,
+        feature_groups=int(d[prefix + "feature_groups"]) if prefix + "features" in d else 1,
     )
 
 
@@ -347,6 +376,9 @@ def merge_clusterings(parts: list[Clustering], members: list[np.ndarray], n: int
         offs = np.cumsum([0] + [h.n_clusters for h in highs[:-1]])
         high_of = np.concatenate([cl.high_of_cluster + o for cl, o in zip(parts, offs)])
     first = parts[0] if parts else None
+    feats = None
+    if parts and all(cl.features is not None for cl in parts):
+        feats = np.concatenate([cl.features for cl in parts])
     cat = lambda xs, shape: np.concatenate(xs) if xs else np.zeros(shape)  # noqa: E731
     return Clustering(
         centroids=cat(cents, (0, 3)),
@@ -364,4 +396,6 @@ def merge_clusterings(parts: list[Clustering], members: list[np.ndarray], n: int
         low_order=first.low_order if (first and high is not None) else None,
         high=high,
         high_of_cluster=high_of,
+        features=feats,
+        feature_groups=first.feature_groups if (first and feats is not None) else 1,
     )

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from lumifolia.envlight.cluster import Clustering
-from lumifolia.envlight.metrics import irradiance_features, irradiance_rel_error
+from lumifolia.envlight.metrics import grouped_rel_error, irradiance_features
 
 
 def interpolation_weights(
@@ -41,9 +41,14 @@ def interpolation_weights(
     else:
         idx = own[:, None]
     sim = 0.5 * clustering.threshold if similarity is None else similarity
-    feat = irradiance_features(clustering.maps)  # (C, 6)
-    diff = irradiance_rel_error(
-        feat[idx].reshape(-1, feat.shape[1]), np.repeat(feat[own], idx.shape[1], axis=0)
+    # similarity on what the clustering split on: the maps' irradiance, or (a relightable
+    # bake) the clusters' sky-independent signature, so the weights do not depend on the sky
+    if clustering.features is not None:
+        feat, groups = np.asarray(clustering.features, np.float64), clustering.feature_groups
+    else:
+        feat, groups = irradiance_features(clustering.maps), 1  # (C, 6)
+    diff = grouped_rel_error(
+        feat[idx].reshape(-1, feat.shape[1]), np.repeat(feat[own], idx.shape[1], axis=0), groups
     ).reshape(idx.shape)
     ok = diff <= sim + 1e-12
     ok[:, 1:] &= idx[:, 1:] != own[:, None]  # own cluster counted once

@@ -37,6 +37,19 @@ def irradiance_rel_error(approx_feat: np.ndarray, exact_feat: np.ndarray) -> np.
     return (np.abs(approx_feat - exact_feat) / denom).mean(axis=1)
 
 
+def grouped_rel_error(approx_feat: np.ndarray, exact_feat: np.ndarray, groups: int = 1):
+    """:func:`irradiance_rel_error` per group of columns (features of ``groups`` lightings side
+    by side, each with its own floor), the largest over the groups, (N,). One group: the
+    same as :func:`irradiance_rel_error`."""
+    if groups == 1 or len(exact_feat) == 0:
+        return irradiance_rel_error(approx_feat, exact_feat)
+    n = len(exact_feat)
+    e = exact_feat.reshape(n, groups, -1)
+    a = approx_feat.reshape(n, groups, -1)
+    denom = np.maximum(e, FLOOR * np.maximum(e.max(axis=2, keepdims=True), 1e-12))
+    return (np.abs(a - e) / denom).mean(axis=2).max(axis=1)
+
+
 def sh_rel_error(approx: np.ndarray, exact: np.ndarray) -> np.ndarray:
     """Per instance ‖L' − L‖ / ‖L‖ over all coefficients and channels, (N,)."""
     a = approx.reshape(len(approx), int(np.prod(approx.shape[1:]))).astype(np.float64)

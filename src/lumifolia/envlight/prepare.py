@@ -27,6 +27,7 @@ from lumifolia.envlight.metrics import irradiance_features, irradiance_rel_error
 from lumifolia.envlight.operator import DEFAULT_MEMBERS, GRID_COLUMNS, cluster_operator_pass
 from lumifolia.envlight.proxies import CrownProxy, build_proxy
 from lumifolia.envlight.relight import RelightData
+from lumifolia.envlight.signature import SIGNATURE_VERSION, compute_signature, n_groups
 from lumifolia.envlight.sundirs import SunDirections
 from lumifolia.scene.types import Scene
 
@@ -188,6 +189,61 @@ def _occlusion(scene: Scene, proxies, mode: str, shared: dict | None) -> Occlusi
     return occ
 
 
+def signature_key(
+    scene: Scene,
+    proxies: dict[str, CrownProxy],
+    n_dirs: int,
+    mode: str,
+    multi_point: bool = True,
+    sun_directions: SunDirections | None = None,
+) -> str:
+    """The clustering signature's cache key: geometry and settings, not the sky."""
+    sd = sun_directions or SunDirections()
+    rs = {
+        "what": "signature",
+        "version": SIGNATURE_VERSION,
+        "n_dirs": n_dirs,
+        "mode": mode,
+        "multi_point": multi_point,
+        "elevations": list(sd.elevations),
+        "n_azimuth": sd.n_azimuth,
+    }
+    return scene_hash(scene, proxies, rs, sky=False)
+
+
+def scene_signature(
+    scene: Scene,
+    n_dirs: int = 128,
+    mode: str = "auto",
+    multi_point: bool = True,
+    cache_dir: Path | None = None,
+    progress: bool = False,
+    use_cache: bool = True,
+    shared: dict | None = None,
+    subset: np.ndarray | None = None,
+) -> tuple[np.ndarray, int, float, bool]:
+    """A relightable bake's sky-independent clustering features (envlight/signature.py):
+    (features (N, 6 G), G, seconds, whether from the cache); cached by geometry, not sky."""
+    mode = choose_mode(scene, mode)
+    proxies = scene_proxies(scene)
+    key = signature_key(scene, proxies, n_dirs, mode, multi_point)
+    if subset is not None:
+        key = Hasher().add_json(key).add_array(np.asarray(subset, np.int64)).hexdigest()
+    root = Path(cache_dir or default_cache_dir() / "envlight")
+    feat, secs, cached = compute_signature(
+        scene,
+        lambda: _occlusion(scene, proxies, mode, shared),  # built only on a cache miss
+        key,
+        n_dirs,
+        multi_point,
+        root,
+        use_cache,
+        progress,
+        subset,
+    )
+    return feat, n_groups(), secs, cached
+
+
 def local_environments(scene: Scene, order: int = 5, **kwargs) -> dict[str, np.ndarray]:
     """Exact per-instance environments per species name, (N, n², 3) world frame (cached)."""
     env, *_ = compute_local_environments(scene, order, **kwargs)
@@ -226,9 +282,13 @@ def prepare_scene_lighting(
     feature_weight: float = DEFAULT_FEATURE_WEIGHT,
     high_band_factor: float | None = DEFAULT_HIGH_BAND_FACTOR,
     shared: dict | None = None,
+    relightable: bool = False,
 ) -> LightingResult:
     """Interpolated local environments with statistics (``.env_sh`` per species name).
 
+    ``relightable``: cluster (and weigh the interpolation) on the sky-independent signature
+    (envlight/signature.py) instead of the environments under this sky, so a bake under
+    any sky gets the same clusters and weights — what relighting it keeps fixed.
     The Scene is not changed: the bake puts ``.env_sh`` into ``BakedScene.env_sh``.
     """
     env, secs_env, cached, mode = compute_local_environments(
@@ -242,6 +302,17 @@ def prepare_scene_lighting(
         shared=shared,
     )
     pos = instance_positions(scene)
+    feats, groups, secs_sig = None, 1, 0.0
+    if relightable:
+        feats, groups, secs_sig, _ = scene_signature(
+            scene,
+            n_dirs,
+            mode,
+            cache_dir=cache_dir,
+            progress=progress,
+            use_cache=use_cache,
+            shared=shared,
+        )
     t0 = time.perf_counter()
     cl = cluster_environments(
         pos,
@@ -250,6 +321,8 @@ def prepare_scene_lighting(
         criterion,
         feature_weight=feature_weight,
         high_band_factor=high_band_factor,
+        features=feats,
+        feature_groups=groups,
     )
     rec = interpolate_environments(cl, pos, k=k, labels=cl.labels)
     secs_cl = time.perf_counter() - t0
@@ -269,6 +342,8 @@ def prepare_scene_lighting(
         **evaluate(env, rec),
         "seconds_local_env": secs_env,
         "seconds_clustering": secs_cl,
+        "clustering_features": "signature" if relightable else "environments",
+        "seconds_signature": secs_sig,
         "local_env_cached": cached,
         "neighbour_geometry": mode,
         "sh_order": order,
@@ -325,9 +400,14 @@ def scene_lighting_part(
     relight_members: int = DEFAULT_MEMBERS,
     sun_directions: SunDirections | None = None,
     grid_columns: int = GRID_COLUMNS,
+    relightable: bool | None = None,
 ) -> LightingPart:
     """The bake's lighting part: interpolated environments, stats, cache state and files,
     and (``relight``) the relighting operator (envlight/operator.py; its own cache file).
+
+    ``relightable`` (default: ``relight``): cluster on the sky-independent signature, as a
+    relightable bake does — also without building the operator (a relightable bake whose
+    operator is gone, re-run under a new sky, keeps its bake's clustering rule).
 
     :func:`prepare_scene_lighting` with its clustered, interpolated result cached too (the
     clustering is seconds on a few thousand plants), keyed by the local environments' inputs
@@ -345,6 +425,9 @@ def scene_lighting_part(
         "feature_weight": DEFAULT_FEATURE_WEIGHT,
         "high_band_factor": DEFAULT_HIGH_BAND_FACTOR,
     }
+    relightable = relight if relightable is None else relightable
+    if relightable:  # clustered on the sky-independent signature: another clustering, key
+        settings["clustering"] = SIGNATURE_VERSION
     proxies = scene_proxies(scene)
     key = scene_hash(scene, proxies, settings)
     root = Path(cache_dir or default_cache_dir() / "envlight")
@@ -383,6 +466,7 @@ def scene_lighting_part(
         progress=progress,
         use_cache=use_cache,
         shared=shared,
+        relightable=relightable,
     )
     rd, rpath, digest = None, None, None
     if relight:
