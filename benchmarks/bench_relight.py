@@ -105,6 +105,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--bake-sky", default=None, help="bake under this sky (a name as in --skies) instead"
     )
+    ap.add_argument(
+        "--clustering",
+        choices=("signature", "environments"),
+        default="signature",
+        help="signature: the relightable bake's sky-independent clustering (what "
+        "BakeSettings.relight bakes use); environments: clusters fitted to each sky",
+    )
+    ap.add_argument("--threshold", type=float, default=None)
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     say = lambda *x: print(*x, file=sys.stderr, flush=True)  # noqa: E731
@@ -119,7 +127,17 @@ def main(argv: list[str] | None = None) -> int:
 
     t = time.perf_counter()
     shared: dict = {}
-    base = prepare_scene_lighting(scene, a.order, cache_dir=cache, progress=True, shared=shared)
+    relightable = a.clustering == "signature"
+    th = DEFAULT_THRESHOLD if a.threshold is None else a.threshold
+    base = prepare_scene_lighting(
+        scene,
+        a.order,
+        th,
+        cache_dir=cache,
+        progress=True,
+        shared=shared,
+        relightable=relightable,
+    )
     t_light = time.perf_counter() - t
     t = time.perf_counter()
     rd, rcached, _, _ = build_relight(
@@ -147,7 +165,10 @@ def main(argv: list[str] | None = None) -> int:
         "operator_cached": rcached,
         "operator_stats": rd.stats,
         "operator_mb": rd.nbytes() / 2**20,
-        "threshold": DEFAULT_THRESHOLD,
+        "threshold": th,
+        "clustering": a.clustering,
+        "signature_seconds": base.stats.get("seconds_signature"),
+        "own_error_baked_sky": _errors(base.reconstructed, base.exact),
         "skies": [],
     }
     say(json.dumps({k: v for k, v in res.items() if k != "skies"}, default=float))
@@ -157,7 +178,10 @@ def main(argv: list[str] | None = None) -> int:
         t_relight = time.perf_counter() - t
         s2 = replace(scene, sky=sky)
         t = time.perf_counter()
-        fresh = prepare_scene_lighting(s2, a.order, progress=False, use_cache=False)
+        # from scratch (also the signature, which a re-bake would find cached)
+        fresh = prepare_scene_lighting(
+            s2, a.order, th, progress=False, use_cache=False, relightable=relightable
+        )
         t_fresh = time.perf_counter() - t
         row = {
             "sky": name,
@@ -173,6 +197,9 @@ def main(argv: list[str] | None = None) -> int:
             "vs_fresh_exact": _errors(relit, fresh.exact),
             "vs_same_clusters": _errors(relit, _through_clusters(fresh.exact, base.clustering, rd)),
             "fresh_cluster_error": _errors(fresh.reconstructed, fresh.exact),
+            "same_clustering": bool(
+                np.array_equal(fresh.clustering.labels, base.clustering.labels)
+            ),
             "load": os.getloadavg()[0],
         }
         say(json.dumps(row, default=float))

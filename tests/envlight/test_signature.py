@@ -115,3 +115,48 @@ def test_damaged_signature_cache_heals(tmp_path, caplog):
     assert not cached and np.array_equal(healed, first)
     assert any("signature" in r.getMessage() for r in caplog.records)
     assert path.is_file()
+
+
+def test_tiled_path_helpers(tmp_path):
+    """What the tiled lighting calls: per-tile signature rows equal the whole scene's,
+    merged clusterings keep the clusters' signatures (also through the npz arrays), and an
+    interpolation view carrying them weighs exactly like the merged clustering."""
+    from dataclasses import replace as dc_replace
+
+    from lumifolia.envlight.cluster import (
+        cluster_environments,
+        clustering_from_arrays,
+        clustering_to_arrays,
+        features_from_view,
+        features_view,
+        merge_clusterings,
+    )
+    from lumifolia.envlight.interpolate import interpolation_weights
+    from lumifolia.envlight.local import local_environments_flat
+    from lumifolia.envlight.prepare import clustering_features, instance_positions, scene_proxies
+
+    s = _stand()
+    settings = {"n_dirs": 32, "mode": "proxy", "multi_point": True, "relightable": True}
+    assert clustering_features(s, {**settings, "relightable": False}) == {}
+    n = s.n_instances
+    whole = clustering_features(s, settings, np.arange(n), tmp_path)
+    pos = instance_positions(s)
+    env = local_environments_flat(s, scene_proxies(s), 3, 32, "proxy", progress=False)
+    halves = [np.flatnonzero(pos[:, 0] < 4.0), np.flatnonzero(pos[:, 0] >= 4.0)]
+    parts = []
+    for m in halves:
+        kw = clustering_features(s, settings, m, tmp_path)
+        assert np.array_equal(kw["features"], whole["features"][m])
+        parts.append(cluster_environments(pos[m], env[m], 0.05, "max", 100.0, **kw))
+    merged = merge_clusterings(parts, halves, n)
+    assert merged.features.shape == (merged.n_clusters, 6 * n_groups())
+    back = clustering_from_arrays(clustering_to_arrays(merged))
+    assert np.array_equal(back.features, merged.features) and back.feature_groups == n_groups()
+    view = dc_replace(merged, features=None, feature_groups=1)
+    view = dc_replace(view, **features_from_view(features_view(merged)))
+    i0, w0 = interpolation_weights(merged, pos, labels=merged.labels)
+    i1, w1 = interpolation_weights(view, pos, labels=merged.labels)
+    assert np.array_equal(i0, i1) and np.array_equal(w0, w1)
+    # without the signature the weights are the maps' (another similarity): they differ
+    _, w2 = interpolation_weights(dc_replace(merged, features=None), pos, labels=merged.labels)
+    assert not np.array_equal(w0, w2)

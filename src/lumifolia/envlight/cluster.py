@@ -298,6 +298,22 @@ _ARRAYS = (
 )
 
 
+def features_view(cl: Clustering) -> dict[str, np.ndarray]:
+    """A relightable clustering's per-cluster signature for a reduced copy of it (the tiled
+    interpolation's view, envlight/tiles.py): ``{"features", "feature_groups"}`` or {}.
+    Interpolation weighs similarity on these, so they must travel with the maps."""
+    if cl.features is None:
+        return {}
+    return {"features": np.asarray(cl.features), "feature_groups": np.array(cl.feature_groups)}
+
+
+def features_from_view(v: dict) -> dict:
+    """Clustering keyword arguments back from :func:`features_view`'s entries in ``v``."""
+    if "features" not in v:
+        return {}
+    return {"features": np.asarray(v["features"]), "feature_groups": int(v["feature_groups"])}
+
+
 def clustering_to_arrays(cl: Clustering, prefix: str = "") -> dict[str, np.ndarray]:
     """Every array and setting of ``cl`` as plain arrays (an npz cache entry, a task result);
     the mixed-order store's coarser clustering under ``prefix + "high."``."""

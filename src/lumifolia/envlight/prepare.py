@@ -221,11 +221,16 @@ def scene_signature(
     use_cache: bool = True,
     shared: dict | None = None,
     subset: np.ndarray | None = None,
+    proxies: dict[str, CrownProxy] | None = None,
 ) -> tuple[np.ndarray, int, float, bool]:
     """A relightable bake's sky-independent clustering features (envlight/signature.py):
-    (features (N, 6 G), G, seconds, whether from the cache); cached by geometry, not sky."""
+    (features (N, 6 G), G, seconds, whether from the cache); cached by geometry, not sky.
+
+    ``subset``: only these instances (rows in that order; a tile's receivers); ``proxies``:
+    the crown proxies already built (else measured here); ``shared``: a dict whose
+    ``"occ"`` OcclusionScene is used (or receives the one built here)."""
     mode = choose_mode(scene, mode)
-    proxies = scene_proxies(scene)
+    proxies = proxies if proxies is not None else scene_proxies(scene)
     key = signature_key(scene, proxies, n_dirs, mode, multi_point)
     if subset is not None:
         key = Hasher().add_json(key).add_array(np.asarray(subset, np.int64)).hexdigest()
@@ -242,6 +247,35 @@ def scene_signature(
         subset,
     )
     return feat, n_groups(), secs, cached
+
+
+def clustering_features(
+    scene: Scene,
+    settings: dict,
+    subset: np.ndarray | None = None,
+    cache_dir: Path | None = None,
+    proxies: dict[str, CrownProxy] | None = None,
+    occ: OcclusionScene | None = None,
+) -> dict:
+    """Keyword arguments for ``cluster.cluster_environments`` that make a clustering
+    relightable (``settings["relightable"]`` true: the sky-independent signature of the
+    instances ``subset``), or {} (cluster on the environments). For the tiled lighting
+    (envlight/tiles.py): ``cluster_environments(pos, env, ..., **clustering_features(sub,
+    settings, receivers, cache_dir, proxies, occ))``; ``settings`` needs ``n_dirs``,
+    ``mode`` and ``multi_point``."""
+    if not settings.get("relightable"):
+        return {}
+    feats, groups, _, _ = scene_signature(
+        scene,
+        settings["n_dirs"],
+        settings["mode"],
+        settings.get("multi_point", True),
+        cache_dir=cache_dir,
+        shared={"occ": occ} if occ is not None else None,
+        subset=subset,
+        proxies=proxies,
+    )
+    return {"features": feats, "feature_groups": groups}
 
 
 def local_environments(scene: Scene, order: int = 5, **kwargs) -> dict[str, np.ndarray]:
