@@ -193,7 +193,12 @@ def test_cover_is_drawn_near_and_nowhere_beyond_its_radius(frame, meadow):
     assert cover[near].mean() > 0.3  # the near ground is mostly blades
     far = dist > 1.31 * (cs.radius + 0.71)
     assert far.sum() > 200
-    np.testing.assert_array_equal(on[far], off[far])  # beyond: the plain ground material
+    # beyond: the plain ground material (lit as a sward while the cover is on: the same
+    # frame as a cover of density 0, which places nothing)
+    empty = replace(cs, density={k: 0.0 for k in cs.density})
+    bare = replace(baked, scene=replace(baked.scene, meta={"ground_cover": empty}))
+    none = frame.render(bare, cam, W, H, rs.with_(ground_cover=True))
+    np.testing.assert_array_equal(on[far], none[far])
     # no edge: the mean brightness with and without cover agrees near and where it ends
     for band in (near, (dist > cs.fade_start) & (dist < cs.radius)):
         ratio = (on[band] @ LUM).mean() / (off[band] @ LUM).mean()

@@ -59,7 +59,8 @@ class CoverSettings:
     radius: metres from the eye that get cover; fade_start: where the
     dissolve begins; density: per ground class the fraction of cells that hold a patch;
     blades: grass blades per patch (per m²); herbs: herbs per patch; variants: distinct
-    patches; seed: of the patches and the cell hash.
+    patches; seed: of the patches and the cell hash; rings: per-blade level of detail by
+    distance, ((outer edge / radius, blades × m), …) from the eye outwards (the last edge 1).
     """
 
     radius: float = 16.0
@@ -69,6 +70,24 @@ class CoverSettings:
     herbs: int = 4
     variants: int = 3
     seed: int = 0
+    rings: tuple = ((1.0, 1.0),)
+
+    def ring_patches(self) -> list[tuple[int, float, int]]:
+        """Per ring (blades kept, width scale, segments): ring k holds the first ``blades ·
+        m_k`` blades of its variant's densest patch (nested: a cell changing ring loses or
+        gains blades, the others stay), widths scaled so that the blades' cover stays that of
+        ``blades`` blades (the sward BRDF's measurement) — except nearer than the base ring,
+        where the extra blades add cover (√ scaling); one segment (one triangle) a blade where
+        the ring has under half the base density."""
+        out = []
+        for _, m in self.rings:
+            keep = max(1, int(round(self.blades * m)))
+            width = 1.0 / m if m < 1.0 else 1.0 / np.sqrt(m)
+            out.append((keep, float(width), 1 if m < 0.5 else 2))
+        return out
+
+    def blades_max(self) -> int:
+        return max(keep for keep, _, _ in self.ring_patches())
 
     def density_vector(self) -> np.ndarray:
         d = np.zeros(len(GROUND_CLASSES))
@@ -132,8 +151,19 @@ def _strips(base, up, side, widths, heights, lean, segments):
     return pos, faces
 
 
-def patch_model(variant: int = 0, blades: int = 240, herbs: int = 4, seed: int = 0) -> PlantModel:
-    """One square-metre patch centred on the origin (x, z in [−0.5, 0.5]), y up."""
+def patch_model(
+    variant: int = 0,
+    blades: int = 240,
+    herbs: int = 4,
+    seed: int = 0,
+    keep: int | None = None,
+    width_scale: float = 1.0,
+    segments: int = 2,
+) -> PlantModel:
+    """One square-metre patch centred on the origin (x, z in [−0.5, 0.5]), y up.
+
+    keep: only the first ``keep`` of the ``blades`` drawn blades (a level of detail: the same
+    blades as the full patch, fewer), width_scale: their widths ×, segments: per blade."""
     rng = np.random.default_rng([seed, variant, 14])
     _, palette_u = palette_texture()
     up = np.array([0.0, 1.0, 0.0])
@@ -147,9 +177,15 @@ def patch_model(variant: int = 0, blades: int = 240, herbs: int = 4, seed: int =
     heights = rng.uniform(0.12, 0.38, blades)
     widths = rng.uniform(0.008, 0.014, blades)
     lean = facing * rng.uniform(0.0, 0.55, blades)[:, None]
-    bp, bf = _strips(base, up, side, widths, heights, lean, segments=2)
+    colour = rng.choice(palette_u["blade"], blades)
+    k = blades if keep is None else int(min(max(keep, 1), blades))
+    base, side, facing, heights, lean, colour = (
+        a[:k] for a in (base, side, facing, heights, lean, colour)
+    )
+    widths = widths[:k] * float(width_scale)
+    bp, bf = _strips(base, up, side, widths, heights, lean, segments=int(segments))
     bn = np.broadcast_to((facing + 0.5 * up)[:, None, :], bp.shape)
-    bu = np.broadcast_to(rng.choice(palette_u["blade"], blades)[:, None], bp.shape[:2])
+    bu = np.broadcast_to(colour[:, None], bp.shape[:2])
     parts_p, parts_n, parts_u, parts_f = (
         [bp.reshape(-1, 3)],
         [bn.reshape(-1, 3)],
@@ -204,7 +240,7 @@ def patch_model(variant: int = 0, blades: int = 240, herbs: int = 4, seed: int =
     return PlantModel(
         name=f"ground_cover_{variant}",
         parts=[part],
-        meta={"ground_cover": True, "variant": variant, "blades": blades, "herbs": herbs},
+        meta={"ground_cover": True, "variant": variant, "blades": k, "herbs": herbs},
     )
 
 
@@ -266,6 +302,11 @@ class CoverPlacement:
     turn: np.ndarray  # (N,) int 0..3
     fade: np.ndarray  # (N,) float32
     cells_considered: int = 0
+    ring: np.ndarray | None = None  # (N,) int: CoverSettings.rings index (level of detail)
+
+    def __post_init__(self):
+        if self.ring is None:
+            self.ring = np.zeros(self.variant.shape, np.int64)
 
 
 def place_cover(
@@ -312,6 +353,13 @@ def place_cover(
     turn = ((hs >> np.uint64(24)) & np.uint64(3)).astype(np.int64)
     t = np.clip((dist - settings.fade_start) / max(r - settings.fade_start, 1e-6), 0.0, 1.0)
     fade = (1.0 - t * t * (3.0 - 2.0 * t)).astype(np.float32)
+    # the level of detail: ring by distance, its edges jittered per cell by up to ±0.75 m
+    # (a hashed draw, fixed per cell) so no circle shows where the density steps
+    edges = np.array([e for e, _ in settings.rings], np.float64) * r
+    jitter = (((hs >> np.uint64(26)) & np.uint64(0x3F)).astype(np.float64) / 63.0 - 0.5) * 1.5
+    ring = np.minimum(np.searchsorted(edges, dist + jitter, side="right"), len(edges) - 1).astype(
+        np.int64
+    )
     n = ix.size
     gx, gz = (np.asarray(g, np.float64) for g in gradient_at(cx, cz))
     m = np.zeros((n, 4, 4), np.float64)
@@ -323,4 +371,4 @@ def place_cover(
     shear[:, 1, 0], shear[:, 1, 2] = gx, gz
     m[:, :3, :3] = shear @ rot
     m[:, 0, 3], m[:, 1, 3], m[:, 2, 3], m[:, 3, 3] = cx, h, cz, 1.0
-    return CoverPlacement(m.astype(np.float32), variant, turn, fade, considered)
+    return CoverPlacement(m.astype(np.float32), variant, turn, fade, considered, ring)

@@ -210,6 +210,7 @@ class FrameRenderer:
             ambient_irradiance=ambient_irradiance(scene.sky),
         )
         target.begin()
+        self.ground.before_forward(gpu, settings)  # the sward BRDF's switch on the terrain
         tris = self.forward.render(gpu, plan.camera, lights, cascades, atlas, settings, self.white)
         check_gl_error(self.ctx, "the forward pass")
         tris += self.ground.render(gpu, lights, cascades, atlas, settings, self.white)

@@ -102,10 +102,15 @@ class GroundCoverGPU:
         self.terrain = scene.terrain
         self.settings = settings or cover_settings(scene)
         cs = self.settings
+        # ring r, variant k → model r·variants + k (each ring's patch nested in the densest)
         self.models = []
-        for k in range(cs.variants):
-            model = patch_model(k, cs.blades, cs.herbs, cs.seed)
-            self.models.append(ModelGPU(ctx, model, patch_transfer(model), COVER_ORDER))
+        self.model_blades = []
+        for keep, width, segments in cs.ring_patches():
+            for k in range(cs.variants):
+                model = patch_model(k, cs.blades_max(), cs.herbs, cs.seed, keep, width, segments)
+                self.models.append(ModelGPU(ctx, model, patch_transfer(model), COVER_ORDER))
+                self.model_blades.append(keep)
+        self.last_blades = 0
         self.streams = [Stream(ctx) for _ in self.models]
         # environments: quarter turn t, visibility level v → index t·VIS_LEVELS + v
         vis = (np.arange(VIS_LEVELS) + 0.5) / VIS_LEVELS
@@ -186,9 +191,12 @@ class GroundCoverGPU:
         cols = np.ascontiguousarray(p.matrices.transpose(0, 2, 1).reshape(-1, 16))
         tris = 0
         ctx.disable(moderngl.CULL_FACE)
+        model_of = p.ring * self.settings.variants + p.variant
+        self.last_blades = 0
         for k, mg in enumerate(self.models):
-            sel = p.variant == k
+            sel = model_of == k
             n = int(sel.sum())
+            self.last_blades += n * self.model_blades[k]
             if n == 0:
                 continue
             rec = np.empty((n, 20), np.float32)
@@ -216,3 +224,151 @@ class GroundCoverGPU:
         for s in self.streams:
             s.release()
         self.env.release()
+
+
+# --- the sward BRDF's measurement (lumifolia.ground.sward) ----------------------------------
+
+MEASURE_EYES = ((1.6, -10.0), (5.0, -10.0), (15.0, -6.0))  # eye height, target z (looking -z)
+MEASURE_SUN_AZ = (0.0, 45.0, 90.0, 135.0, 180.0)  # sun azimuth from the view direction
+
+
+def _tent(nodes, x):
+    """(len(nodes), N) tent weights of samples x on the non-uniform nodes (sum 1 inside)."""
+    nodes = np.asarray(nodes, np.float64)
+    x = np.clip(np.asarray(x, np.float64), nodes[0], nodes[-1])
+    w = np.zeros((len(nodes), x.size))
+    i = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, len(nodes) - 2)
+    f = (x - nodes[i]) / (nodes[i + 1] - nodes[i])
+    w[i, np.arange(x.size)] = 1 - f
+    w[i + 1, np.arange(x.size)] += f
+    return w
+
+
+def _fill_empty(values: np.ndarray, weight: np.ndarray, axis: int) -> np.ndarray:
+    """Nodes without samples take the nearest measured node's value along ``axis``."""
+    v = np.moveaxis(values, axis, -1).copy()
+    w = np.moveaxis(weight, axis, -1)
+    for idx in np.ndindex(v.shape[:-1]):
+        ok = np.flatnonzero(w[idx] > 0)
+        if ok.size == 0:
+            continue
+        for j in np.flatnonzero(w[idx] <= 0):
+            v[idx + (j,)] = v[idx + (ok[np.argmin(np.abs(ok - j))],)]
+    return np.moveaxis(v, -1, axis)
+
+
+def measure_sward(ctx, width: int = 240, height: int = 180, progress: bool = True):
+    """Measure the cover's mean blade radiance over a Lambertian plane's, per pixel binned by
+    (sun elevation, view elevation, azimuth between them), through this renderer: a flat grass
+    plane under a sun alone (a black sky) and under a constant sky alone, the cover on within
+    30 m (no dissolve), three eye heights. Returns a ``lumifolia.ground.sward.SwardTable``.
+
+    The plane's radiance is the frame's mean over ground pixels with the cover off (flat, open,
+    no shadows: uniform up to the detail texture, whose mean is the class mean)."""
+    from dataclasses import replace
+
+    from tqdm import tqdm
+
+    from lumifolia.baked import BakedScene, BakeSettings
+    from lumifolia.ground import sward
+    from lumifolia.render.camera import camera_matrices
+    from lumifolia.render.frame import FrameRenderer
+    from lumifolia.render.settings import RenderSettings
+    from lumifolia.render.stage import ground_plane
+    from lumifolia.scene.types import Camera, Scene
+    from lumifolia.sky import skylight_from_image
+    from lumifolia.sky.types import Sun
+
+    lum = np.array([0.2126, 0.7152, 0.0722])
+    cs = CoverSettings(radius=30.0, fade_start=29.5, rings=((1.0, 1.0),))  # the base patch
+    rs = RenderSettings(msaa=1, shadow_map_size=512, lod=None, ground_detail=True, sky=False)
+    fr = FrameRenderer(ctx)
+    up = np.array([0.0, 1.0, 0.0])
+
+    def baked_for(sky_value, sun_dir, irradiance):
+        sky = skylight_from_image(np.full((32, 64, 3), sky_value, np.float32), sh_order=3)
+        r = np.radians(0.27)
+        sun = Sun(
+            np.asarray(sun_dir, np.float64), np.full(3, irradiance), r, 2 * np.pi * (1 - np.cos(r))
+        )
+        scene = Scene(
+            "sward",
+            replace(sky, sun=sun),
+            ground_plane(80.0, cells=32),
+            [],
+            {},
+            meta={"ground_cover": cs},
+        )
+        return BakedScene(scene, BakeSettings(sh_order=3, terrain_prt=False, lod=False), {})
+
+    def samples(baked):
+        """(view elevation, towards-eye vectors, blade/plane ratio) of every cover pixel."""
+        out_e, out_v, out_r = [], [], []
+        for eye_h, tz in MEASURE_EYES:
+            eye = np.array([0.0, eye_h, 0.0])
+            cam = Camera("m", eye=eye, target=np.array([0.0, 0.0, tz]), fov_y_deg=60, far=300)
+            off = fr.render(baked, cam, width, height, rs)
+            ground = fr.level_image() != 255
+            plane = float((off[ground] @ lum).mean())
+            on = fr.render(baked, cam, width, height, rs.with_(ground_cover=True))
+            cover = fr.level_image() == COVER_LEVEL
+            view, proj = camera_matrices(cam, width / height)
+            inv = np.linalg.inv(proj @ view)
+            ys, xs = np.mgrid[0:height, 0:width]
+            ndc = np.stack(
+                [
+                    (xs + 0.5) / width * 2 - 1,
+                    1 - (ys + 0.5) / height * 2,
+                    np.ones_like(xs),
+                    np.ones_like(xs),
+                ],
+                -1,
+            )
+            far = ndc @ inv.T
+            d = far[..., :3] / far[..., 3:] - eye
+            d /= np.linalg.norm(d, axis=-1, keepdims=True)
+            t = eye_h / np.maximum(-d[..., 1], 1e-9)
+            keep = cover & (d[..., 1] < 0) & (t * np.hypot(d[..., 0], d[..., 2]) < 28.0)
+            keep &= t * np.hypot(d[..., 0], d[..., 2]) > 2.0
+            v = -d[keep]
+            out_e.append(np.degrees(np.arcsin(v[:, 1])))
+            out_v.append(v)
+            out_r.append((on[keep] @ lum) / max(plane, 1e-12))
+        return np.concatenate(out_e), np.concatenate(out_v), np.concatenate(out_r)
+
+    jobs = [(e, a) for e in sward.SUN_E for a in MEASURE_SUN_AZ]
+    bar = tqdm(total=len(jobs) + 1, desc="sward table", disable=not progress)
+    ns, nv, nph = len(sward.SUN_E), len(sward.VIEW_E), len(sward.PHI)
+    acc = np.zeros((ns, nv, nph))
+    wsum = np.zeros((ns, nv, nph))
+    try:
+        e_v, _, r = samples(baked_for(0.3, up, 0.0))
+        wv = _tent(sward.VIEW_E, e_v)
+        sky_w = wv.sum(1)
+        sky_gain = (wv @ r) / np.maximum(sky_w, 1e-12)
+        sky_gain = _fill_empty(sky_gain[None], sky_w[None], 1)[0]
+        bar.update()
+        for e_s, az in jobs:
+            es, a = np.radians(e_s), np.radians(az)
+            # the camera looks along -z; azimuth 0 = the sun straight ahead (back-lit)
+            l = np.array([np.sin(a) * np.cos(es), np.sin(es), -np.cos(a) * np.cos(es)])
+            e_v, v, r = samples(baked_for(0.0, l, 3.0))
+            _, _, phi = sward.angles(up, l[None], v)
+            if e_s >= 89.0:
+                phi = np.zeros_like(phi)  # no azimuth: every bin alike
+            w = _tent(sward.VIEW_E, e_v)[:, None, :] * _tent(sward.PHI, phi)[None, :, :]
+            i = sward.SUN_E.index(e_s)
+            acc[i] += w @ r
+            wsum[i] += w.sum(-1)
+            bar.update()
+    finally:
+        bar.close()
+        fr.release()
+    sun_gain = acc / np.maximum(wsum, 1e-12)
+    top = len(sward.SUN_E) - 1  # sun at the zenith: azimuth means nothing
+    sun_gain[top] = sun_gain[top, :, :1]
+    wsum[top] = wsum[top, :, :1]
+    sun_gain = _fill_empty(
+        _fill_empty(sun_gain, wsum, 2), wsum.sum(2, keepdims=True) * np.ones_like(wsum), 1
+    )
+    return sward.SwardTable(sun=sun_gain, sky=sky_gain)

@@ -16,7 +16,8 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from lumifolia.ground.skirt import Skirt, build_skirt
+from lumifolia.ground import sward
+from lumifolia.ground.skirt import Skirt, build_skirt, terrain_weights
 from lumifolia.render.cascades import Cascade
 from lumifolia.render.forward_pass import FrameLights, Programs, draw_terrain
 from lumifolia.render.ground_cover import GroundCoverGPU
@@ -58,6 +59,18 @@ class GroundPass:
             return
         self.release()
         self._gpu = gpu
+
+    def before_forward(self, gpu: SceneGPU, settings: RenderSettings) -> None:
+        """Before the forward pass draws the terrain: the sward BRDF (lumifolia.ground.sward)
+        on the grass class while the ground cover is drawn, off otherwise. A uniform the
+        forward pass does not know: set on the terrain programs, which keep it (the terrain's
+        own is compiled now, so its first frame has it too)."""
+        self.prepare(gpu)
+        on = settings.ground_cover and settings.ground_detail and settings.mode == "full"
+        if gpu.terrain is not None:
+            self.programs.get(gpu.terrain.order, "terrain", False)
+        for prog in self.programs.all():
+            set_uniform(prog, "u_sward", 1.0 if on else 0.0)
 
     def _ensure_skirt(self, gpu: SceneGPU) -> None:
         self.prepare(gpu)
@@ -144,6 +157,13 @@ class GroundPass:
             sky_e = _open_sky_irradiance(gpu)
         else:
             sky_e = np.asarray(lights.ambient_irradiance, np.float64)
+        if settings.ground_cover and settings.ground_detail and settings.mode == "full":
+            # the sward on the plane's grass share too (as on the skirt it continues), seen
+            # at the horizon: view elevation at the table's lowest node, azimuth-averaged
+            g_sun, g_sky = _horizon_sward_gains(float(lights.sun_dir[1]))
+            share = float(np.mean(terrain_weights(self._skirt.terrain)[:, 0]))
+            sun_e = sun_e * (1.0 + share * (g_sun - 1.0))
+            sky_e = sky_e * (1.0 + share * (g_sky - 1.0))
         radiance = np.asarray(plane.albedo) / np.pi * (sun_e + sky_e)
         # below the eye: seen from a valley the plane would lie above the eye and vanish
         y = min(plane.height, float(lights.eye[1]) - 1.0)
@@ -165,6 +185,16 @@ class GroundPass:
         self._cover = None
         self._skirt = None
         self._gpu = None
+
+
+def _horizon_sward_gains(sun_y: float) -> tuple[float, float]:
+    """(sun, sky) gains of the sward BRDF for ground seen at the horizon (the lowest view
+    elevation of the table), the sun term averaged over the azimuth between sun and view."""
+    table = sward.shipped_table()
+    e_s = np.degrees(np.arcsin(np.clip(sun_y, 0.0, 1.0)))
+    phi = np.linspace(0.0, 180.0, 37)
+    g = sward.sun_gain(table, np.full_like(phi, e_s), np.full_like(phi, sward.VIEW_E[0]), phi)
+    return float(np.trapezoid(g, phi) / 180.0), float(sward.sky_gain(table, sward.VIEW_E[0]))
 
 
 def _open_sky_irradiance(gpu: SceneGPU) -> np.ndarray:

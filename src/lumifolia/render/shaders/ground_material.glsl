@@ -111,3 +111,61 @@ void ground_surface(sampler2DArray alb_tex, sampler2DArray nrm_tex, vec3 means[G
     float z = sqrt(max(1.0 - dot(xy, xy), 0.0));
     normal = normalize(xy.x * T + xy.y * B + z * N);
 }
+
+// --- the sward BRDF (lumifolia.ground.sward, docs/look.md §11) -----------------------------
+// The grass class lit as the ground cover is: its sun and sky terms scaled by the cover's
+// measured mean reflectance over a Lambertian plane's, so where the cover dissolves the
+// plane beyond it has the cover's mean radiance at every sun and view angle (no band).
+#include "ground_sward_table.glsl"
+uniform float u_sward;  // 1 = on (GroundPass sets it with the ground cover), 0 = Lambertian
+
+// The albedo that makes the Lambertian terms (ρ/π·E_sun·μ_s·V + ρ/π·E_sky) equal the sward's
+// (ρ/π·(g_sun·E_sun·μ_s·V + g_sky·E_sky)) for the grass share of the weights: the two gains
+// weighted by the terms' shares (luminance), so sunlit and shadowed ground each get theirs.
+// n: geometric normal, l: towards the sun, v: towards the eye; e_sun = E_sun·μ_s·V, e_sky:
+// the plane's sky irradiance (luminance), on: u_sward (0 in the baseline mode).
+vec3 sward_albedo(vec3 albedo, vec4 weights, vec3 n, vec3 l, vec3 v, float e_sun, float e_sky,
+                  float on) {
+    float share = weights[0] * on;
+    if (share <= 0.0) return albedo;
+    float mu_s = dot(n, l), mu_v = clamp(dot(n, v), 0.0, 1.0);
+    float e_v = degrees(asin(mu_v));
+    float g_sky = sward_sky_gain(e_v);
+    float g = g_sky;
+    float total = e_sun + e_sky;
+    if (mu_s > 0.0 && e_sun > 0.0 && total > 0.0) {
+        vec3 lt = l - n * mu_s, vt = v - n * mu_v;
+        float den = length(lt) * length(vt);
+        float cos_phi = den > 1e-6 ? clamp(dot(lt, vt) / den, -1.0, 1.0) : 1.0;
+        float g_sun = sward_sun_gain(degrees(asin(min(mu_s, 1.0))), e_v, degrees(acos(cos_phi)));
+        g = (g_sun * e_sun + g_sky * e_sky) / total;
+    }
+    return albedo * (1.0 + share * (g - 1.0));
+}
+
+#if defined(TERRAIN) && !defined(DEPTH_ONLY)
+// ground_surface with the sward on the albedo (what the forward pass's TERRAIN call gets).
+void ground_surface_lit(sampler2DArray alb_tex, sampler2DArray nrm_tex,
+                        vec3 means[GROUND_CLASSES], float tiles[GROUND_CLASSES], vec2 xz,
+                        vec4 weights, vec3 N, vec3 T, vec3 B, out vec3 albedo, out vec3 normal,
+                        vec3 l, vec3 v, float e_sun, float e_sky, float on) {
+    ground_surface(alb_tex, nrm_tex, means, tiles, xz, weights, N, T, B, albedo, normal);
+    albedo = sward_albedo(albedo, weights, N, l, v, e_sun, e_sky, on);
+}
+// forward.frag calls ground_surface(...) inside main(); expanded there, this macro reads the
+// frame's light at the call site (world, u_eye, u_sun_dir, u_sun_irradiance, the shadow map,
+// the vertex PRT irradiance v_e0/v_e1), which an included function cannot: forward.frag
+// declares them after its includes. The sun's shadow is looked up only where the grass
+// class is present and the sun lights the ground. (A public hook there would replace this:
+// docs/look.md §11.)
+#define SWARD_LUM vec3(0.2126, 0.7152, 0.0722)
+#define ground_surface(A_, B_, C_, D_, E_, F_, G_, H_, I_, ALB_, NRM_)                        \
+    ground_surface_lit(A_, B_, C_, D_, E_, F_, G_, H_, I_, ALB_, NRM_, u_sun_dir,             \
+        normalize(u_eye - world),                                                              \
+        dot(u_sun_irradiance, SWARD_LUM) * max(dot(G_, u_sun_dir), 0.0)                        \
+            * ((u_use_shadows && u_sward > 0.0 && F_.x > 0.0 && dot(G_, u_sun_dir) > 0.0       \
+                && dot(u_sun_irradiance, vec3(1.0)) > 0.0)                                     \
+               ? shadow_visibility(world, G_, v_view_depth) : 1.0),                            \
+        u_use_indirect ? dot(front ? v_e0 : v_e1, SWARD_LUM) : 0.0,                            \
+        u_mode == 0 ? u_sward : 0.0)
+#endif
