@@ -4,6 +4,8 @@
     python benchmarks/bench_scaling.py scaling [--scene meadow_100k] [--side 1000] \
         [--workers 1,2,4] [--cache DIR]
     python benchmarks/bench_scaling.py tile [--scene meadow_100k]
+    python benchmarks/bench_scaling.py terrain-halo [--scene meadow_100k] [--tile 200] \
+        [--halos 0,25,50,100,200]
 
 ``halo``: the default meadow's local environments traced whole (today's untiled result) and
 per tile of ``--tile`` metres with each halo width; the irradiance error of each against the
@@ -17,6 +19,10 @@ instances of ``--scene`` within the central S × S metres (meadow_1m with --side
 quarter of it, ~250k instances): what fits this shared 2-core machine's time.
 ``tile``: the scene's largest tile task alone, in this process: one thread's seconds, the
 task's own peak memory, bytes in and out.
+``terrain-halo``: the terrain transfer traced whole (``compute_terrain_transfer``, today's
+untiled result) and per tile (``envlight.terrain_tiles``) with each halo width: the
+difference of the vertices' irradiance under a uniform sky (relative, and as a fraction of the
+open sky's π), seconds, plants per tile, the largest tile's occlusion-scene size.
 Each run is a child process (a fresh driver: its peak RSS is its own). Prints one JSON object
 per measurement on stdout; measured, never asserted.
 """
@@ -281,6 +287,84 @@ def tile(args) -> None:
     )
 
 
+def terrain_halo(args) -> None:
+    from lumifolia import sh
+    from lumifolia.envlight import terrain_tiles as tt
+    from lumifolia.envlight import tiles as tl
+    from lumifolia.envlight.prepare import compute_terrain_transfer, scene_proxies
+    from lumifolia.scene import load_scene, resolve_scene
+
+    scene = load_scene(resolve_scene(args.scene))
+    order, n_dirs = 5, 64
+    proxies = scene_proxies(scene)
+    t = time.perf_counter()
+    whole = compute_terrain_transfer(scene, order, n_dirs, use_cache=False)[0]
+    t_whole = time.perf_counter() - t
+    c = np.zeros(order * order)
+    c[0] = 1.0 / sh.eval_basis(np.array([[0.0, 1.0, 0.0]]), 1)[0, 0]  # uniform sky, L = 1
+    e_whole = whole @ c
+    smp = tt.samples(scene, tt.sample_spacing(scene, proxies))
+    print(
+        json.dumps(
+            {
+                "what": "terrain-untiled",
+                "scene": scene.name,
+                "instances": scene.n_instances,
+                "terrain_vertices": smp.n_vertices,
+                "samples": len(smp.pts),
+                "seconds": round(t_whole, 2),
+                "irradiance_mean_over_pi": float(e_whole.mean() / np.pi),
+                "load": os.getloadavg(),
+            }
+        ),
+        flush=True,
+    )
+    base = tl.base_scene(scene)
+    origin = scene.terrain.positions[:, [0, 2]].astype(np.float64).min(0)
+    xz = tl.instance_positions(scene)[:, [0, 2]]
+    for h in [float(x) for x in args.halos.split(",")]:
+        if h > args.tile:
+            continue
+        t = time.perf_counter()
+        tiles = tt.plan(smp.pts, xz, origin, args.tile, h)
+        vals = np.zeros((len(smp.pts), order * order), np.float32)
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as d:
+            for tile in tiles:
+                xf = tl.tile_transforms(scene, tile)
+                p, n = smp.pts[tile.samples], smp.nrm[tile.samples]
+                r = tt.compute_tile(base, proxies, xf, p, n, order, n_dirs, "k", d)
+                vals[tile.samples] = r["transfer"]
+        tv = tt.assemble(smp, vals)
+        secs = time.perf_counter() - t
+        e = tv @ c
+        rel = (e - e_whole) / np.maximum(e_whole, 1e-6)
+        print(
+            json.dumps(
+                {
+                    "what": "terrain-tiled",
+                    "tile_m": args.tile,
+                    "halo_m": h,
+                    "tiles": len(tiles),
+                    "plants_per_tile_mean": float(np.mean([len(x.members) for x in tiles])),
+                    "plants_per_tile_max": int(max(len(x.members) for x in tiles)),
+                    "seconds": round(secs, 2),
+                    "rel_mean": float(np.abs(rel).mean()),
+                    "rel_p99": float(np.percentile(np.abs(rel), 99)),
+                    "rel_max": float(np.abs(rel).max()),
+                    "rel_min_signed": float(rel.min()),
+                    "abs_max_over_pi": float(np.abs(e - e_whole).max() / np.pi),
+                    "abs_mean_over_pi": float(np.abs(e - e_whole).mean() / np.pi),
+                    "coeff_max_abs": float(np.abs(tv - whole).max()),
+                    "load": os.getloadavg(),
+                },
+                default=float,
+            ),
+            flush=True,
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -299,8 +383,13 @@ def main() -> None:
     s.add_argument("--keep", action="store_true", help="keep the lighting's tile files")
     t = sub.add_parser("tile")
     t.add_argument("--scene", default="meadow_100k")
+    th = sub.add_parser("terrain-halo")
+    th.add_argument("--scene", default="meadow_100k")
+    th.add_argument("--tile", type=float, default=200.0)
+    th.add_argument("--halos", default="0,25,50,100,200")
     args = ap.parse_args()
-    {"halo": halo, "scaling": scaling, "tile": tile}[args.cmd](args)
+    cmds = {"halo": halo, "scaling": scaling, "tile": tile, "terrain-halo": terrain_halo}
+    cmds[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -1,9 +1,10 @@
 """The bake on Ray: the same arrays as the local engine, and resumes from finished tasks.
 
 One local Ray cluster of 2 workers for the module (``ray.init(num_cpus=2)``: CI has two
-cores), shut down after. The stand scene is cut into 9 tiles (tile size and threshold
-shrunk in the driver, where the plan is made), so every kind of task runs: PRT per species,
-the terrain, 9 tile tasks, 9 interpolation tasks and 2 impostor captures (GL in a worker).
+cores), shut down after. The stand scene is cut into 9 lighting tiles and 16 terrain tiles
+(tile sizes and threshold shrunk in the driver, where the plan is made), so every kind of
+task runs: PRT per species, 16 terrain tiles, 9 tile tasks, 9 interpolation tasks and 2
+impostor captures (GL in a worker).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import ray  # the [ray] extra: CI installs it, so these tests run there (never s
 from bake.scenes import TINY, stand_scene
 from lumifolia.bake import bake
 from lumifolia.bake.report import summary
+from lumifolia.envlight import terrain_tiles as tt
 from lumifolia.envlight import tiles as tl
 
 
@@ -25,6 +27,8 @@ def cluster():
         mp.setattr(tl, "MIN_TILED_INSTANCES", 10)
         mp.setattr(tl, "TILE_SIZE", 6.0)
         mp.setattr(tl, "HALO", 3.0)
+        mp.setattr(tt, "TILE_SIZE", 10.0)
+        mp.setattr(tt, "HALO", 5.0)
         yield
     ray.shutdown()
 
@@ -61,7 +65,9 @@ def test_ray_gives_the_local_arrays_bit_for_bit(local_bake, scene, tmp_path):
         assert np.array_equal(a[k], b[k]), k
     s = summary(r)
     assert s["engine"] == "ray" and s["workers"] == 2
-    assert s["tasks"] == 2 + 1 + 9 + 9 + 2 and s["resumed_tasks"] == 0
+    assert s["tasks"] == 2 + 16 + 9 + 9 + 2 and s["resumed_tasks"] == 0
+    terrain = [k for k in r.report["engine"]["task_seconds"] if k.startswith("terrain")]
+    assert len(terrain) == 16 and all(k.startswith("terrain:tile:") for k in terrain)
     pids = s["worker_peak_rss_mb"]
     assert len(pids) >= 2  # the tasks ran in more than one worker process
     assert s["peak_rss_mb"] > 0 and all(v > 0 for v in pids.values())

@@ -175,6 +175,8 @@ def _bake(scene, settings, runner, root: Path, progress, ctx) -> BakedScene:
         terrain_task,
         transfer_task,
     )
+    from lumifolia.bake.engine.terrain import TiledTerrain
+    from lumifolia.bake.engine.terrain import tiled as terrain_tiled
 
     plan = _plan(scene, settings)
     timings: dict[str, float] = {name: 0.0 for name in plan}
@@ -204,15 +206,25 @@ def _bake(scene, settings, runner, root: Path, progress, ctx) -> BakedScene:
             args = (bs.levels, settings, str(root / "transfer"))
             tasks.append(Task(f"transfer:{bs.name}", "transfer", transfer_task, args))
     shared_scene = None
-    if "terrain" in plan:
-        shared_scene = runner.share(scene)
-        args = (shared_scene, settings, str(root / "envlight"))
-        tasks.append(Task("terrain", "terrain", terrain_task, args))
     lighting = None
+    terrain_tiles = None
     if "lighting" in plan:
         (root / "envlight").mkdir(parents=True, exist_ok=True)
         if tiled(scene):
             lighting = TiledLighting(scene, settings, runner, root / "envlight")
+    if "terrain" in plan:
+        (root / "envlight").mkdir(parents=True, exist_ok=True)
+        if terrain_tiled(scene):
+            # per tile of terrain samples, with the plants within its halo: no task holds them all
+            shared = None if lighting is None else lighting.shared
+            terrain_tiles = TiledTerrain(scene, settings, runner, root / "envlight", shared=shared)
+            tasks += terrain_tiles.tasks()
+        else:
+            shared_scene = runner.share(scene)
+            args = (shared_scene, settings, str(root / "envlight"))
+            tasks.append(Task("terrain", "terrain", terrain_task, args))
+    if "lighting" in plan:
+        if lighting is not None:
             tasks += lighting.tile_tasks()
         else:
             shared_scene = shared_scene if shared_scene is not None else runner.share(scene)
@@ -272,8 +284,12 @@ def _bake(scene, settings, runner, root: Path, progress, ctx) -> BakedScene:
 
     terrain = None
     if "terrain" in plan:
-        o = done["terrain"]
-        (terrain, files["terrain"]), hits["terrain"] = o.value, o.cached
+        if terrain_tiles is not None:
+            terrain, tfiles, hits["terrain"] = terrain_tiles.result(done)
+            files.update(tfiles)
+        else:
+            o = done["terrain"]
+            (terrain, files["terrain"]), hits["terrain"] = o.value, o.cached
 
     env_sh, relight_data, lighting_stats = None, None, {}
     if "lighting" in plan:

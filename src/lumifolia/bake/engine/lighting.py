@@ -45,6 +45,7 @@ class TiledLighting:
         )
         self.tiles = tl.plan_tiles(tl.instance_positions(scene), self.tile_size, self.halo)
         self._base, self._proxies = runner.share(base), runner.share(proxies)
+        self.shared = (self._base, self._proxies, proxies)  # the tiled terrain uses them too
         self.keys: list[str] = []
         self.env: np.ndarray | None = None
         self.merged = None

@@ -25,6 +25,7 @@ OBJECT_STORE_BYTES = 512 * 2**20
 # caches: gc.collect() does not return it), so a long bake's workers would grow without
 # bound. A new worker costs a few seconds of imports against ~8 CPU s a tile task.
 MAX_CALLS = 10
+CANCEL_SETTLE_S = 30.0  # seconds an interrupted bake waits for its cancelled tasks to end
 
 
 def _import_ray():
@@ -102,6 +103,12 @@ class RayRunner:
             # interrupted or a task failed: stop the rest (what finished is in the cache)
             for ref in pending:
                 ray.cancel(ref)
+            # wait until the cancelled tasks have settled: Ray delivers a cancel to a running
+            # task as a KeyboardInterrupt in its worker, and one that arrives after the task
+            # finished hits the next task that worker runs (a bake started right after this
+            # one failed that way once in 7 runs of tests/bake/test_engine.py)
+            if pending:
+                ray.wait(list(pending), num_returns=len(pending), timeout=CANCEL_SETTLE_S)
             raise
         return {t.key: out[t.key] for t in tasks}
 

@@ -91,6 +91,14 @@ def terrain_task(scene, settings, cache_dir: str):
     return (tv, path), cached
 
 
+def terrain_tile_task(base, proxies, xforms, pts, nrm, order, n_dirs, key, cache_dir, threads):
+    """One tile of the terrain transfer's samples (scenes above the tiling threshold)."""
+    from lumifolia.envlight.terrain_tiles import compute_tile
+
+    r = compute_tile(base, proxies, xforms, pts, nrm, order, n_dirs, key, cache_dir, threads)
+    return r, r["cached"]
+
+
 def lighting_task(scene, settings, cache_dir: str):
     """The whole scene's lighting as one task (scenes below the tiling threshold)."""
     from lumifolia.bake.parts import bake_lighting
