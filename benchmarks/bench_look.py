@@ -58,19 +58,38 @@ def main(argv=None) -> dict:
         "cover": base.with_(ground_cover=True),
         "both": base.with_(aerial=True, ground_cover=True),
     }
+    # the cover's level of detail side by side: the scene's (or the defaults) against the
+    # previous session's single ring (radius 16 m, 240 blades/m², dissolve from 9 m)
+    from lumifolia.ground.cover import CoverSettings
+    from lumifolia.render.ground_cover import cover_settings
+
+    covers = {
+        "both": cover_settings(scene),
+        "both_one_ring_16m": CoverSettings(radius=16.0, fade_start=9.0, rings=((1.0, 1.0),)),
+    }
+    cases["both_one_ring_16m"] = cases["both"]
     times: dict[str, list[float]] = {k: [] for k in cases}
+
+    def render(name, rs):
+        fr.ground.cover_override = covers.get(name, covers["both"])
+        fr.render(baked, cam, args.width, args.height, rs)
+
     info: dict[str, dict] = {}
     for name, rs in cases.items():  # warm-up: programs, uploads, the patches' PRT
-        fr.render(baked, cam, args.width, args.height, rs)
-        info[name] = {"triangles": fr.stats.triangles}
+        render(name, rs)
+        c = fr.ground.cover if rs.ground_cover else None
+        info[name] = {
+            "triangles": fr.stats.triangles,
+            "cover_patches": None if c is None else int(c.last.matrices.shape[0]),
+            "cover_blades_drawn": None if c is None else int(c.last_blades),
+        }
         print(f"warm {name}", file=sys.stderr)
     for k in range(args.frames):
         for name, rs in cases.items():
             t = time.perf_counter()
-            fr.render(baked, cam, args.width, args.height, rs)
+            render(name, rs)
             times[name].append(time.perf_counter() - t)
         print(f"frame {k + 1}/{args.frames}", file=sys.stderr)
-    cover = fr.ground.cover
     med = {k: float(np.median(v)) * 1000.0 for k, v in times.items()}
     out = {
         "scene": args.scene,
@@ -81,8 +100,7 @@ def main(argv=None) -> dict:
         "bake_seconds": bake_s,
         "median_ms": med,
         "ratio_to_base": {k: med[k] / med["base"] for k in med},
-        "triangles": {k: v["triangles"] for k, v in info.items()},
-        "cover_patches": None if cover is None else int(cover.last.matrices.shape[0]),
+        "cases": info,
         "loadavg_before": load0,
         "loadavg_after": os.getloadavg(),
     }

@@ -247,3 +247,50 @@ def test_terrain_visibility_when_sky_and_transfer_orders_differ():
     tt = sh.clamped_cosine_coeffs(t.normals.astype(np.float64), 3).astype(np.float32)
     b = BakedScene(Scene("v", low, t, [], {}), BakeSettings(sh_order=3, lod=False), {}, None, tt)
     np.testing.assert_allclose(terrain_visibility(b), 1.0, atol=1e-5)
+
+
+# --- level of detail: rings of fewer, wider blades outwards ----------------------------------
+
+
+def test_rings_hold_their_densities_and_millions_fit_a_larger_disk():
+    cs = CoverSettings()  # the defaults: 30 m, 960 / 360 / 120 blades per m²
+    eye = np.array([0.0, 1.6, 0.0])
+    p = place_cover(eye, cs, _flat, _no_slope, _weights("grass"))
+    keep = np.array([k for k, _, _ in cs.ring_patches()])
+    assert list(keep) == [960, 360, 120]
+    d = np.linalg.norm(p.matrices[:, :3, 3] - eye, axis=1)
+    edges = np.array([e for e, _ in cs.rings]) * cs.radius
+    # each cell's ring follows its distance (edges jittered by at most 0.75 m per cell)
+    lo = np.concatenate([[0.0], edges[:-1]])[p.ring]
+    assert (d > lo - 0.76).all() and (d < edges[p.ring] + 0.76).all()
+    blades = keep[p.ring].sum()
+    annuli = np.pi * np.diff(np.concatenate([[0.0], edges]) ** 2)
+    assert blades == pytest.approx((annuli * keep).sum(), rel=0.08)
+    print("blades within", cs.radius, "m:", blades)
+    assert blades > 600_000
+
+
+def test_ring_patches_are_nested_and_keep_the_blades_cover():
+    """Ring k's patch is the first blades of the densest one (a cell changing ring keeps its
+    other blades), widened so that Σ width × height per m² stays the base patch's where the
+    density is lower (the sward BRDF was measured on the base patch)."""
+    cs = CoverSettings()
+    full = patch_model(0, cs.blades_max(), 0, cs.seed)
+
+    def area(part):  # one-sided blade area: Σ over the triangles
+        p = part.positions[part.faces].astype(np.float64)
+        return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
+
+    base = area(patch_model(0, cs.blades_max(), 0, cs.seed, cs.blades, 1.0, 2).parts[0])
+    for (keep, width, segments), (_, m) in zip(cs.ring_patches(), cs.rings):
+        ring = patch_model(0, cs.blades_max(), 0, cs.seed, keep, width, segments).parts[0]
+        per = 2 * segments + 1
+        tips = ring.positions.reshape(keep, per, 3)[:, -1]
+        full_tips = full.parts[0].positions.reshape(cs.blades_max(), 5, 3)[:keep, -1]
+        np.testing.assert_allclose(tips, full_tips, atol=1e-6)  # the same blades
+        a = area(ring)
+        print(f"ring x{m}: {keep} blades, {segments} segments, {a:.4f} m² (base {base:.4f})")
+        if m <= 1.0:
+            assert a == pytest.approx(base, rel=0.15)  # fewer blades, as much cover
+        else:
+            assert a > 1.2 * base  # nearer: more blades, more cover

@@ -28,6 +28,11 @@ from lumifolia.plants.model import MeshPart, PlantModel
 
 PATCH_M = 1.0  # side of one patch (the grid cell)
 DEFAULT_DENSITY = {"grass": 1.0, "soil": 0.15, "rock": 0.0, "forest_floor": 0.35}
+# Per-blade level of detail (outer edge / radius, blades × the base density): 4× the blades
+# (√-thinner) within a quarter of the radius, 1.5× to 55 %, then half as many blades twice as
+# wide, one triangle each, to the radius — with the defaults (30 m, 240 blades/m²) 960 /
+# 360 / 120 blades per m², ≈ 0.65 M blades in the disk (bench_look.py: the frame cost).
+DEFAULT_RINGS = ((0.25, 4.0), (0.55, 1.5), (1.0, 0.5))
 
 # Blade colours (linear albedo): a green sward with dry and yellow-green blades mixed in;
 # leaf reflectance of grasses ≈ 0.05–0.10 red, 0.12–0.20 green, 0.03–0.06 blue in the
@@ -63,14 +68,14 @@ class CoverSettings:
     distance, ((outer edge / radius, blades × m), …) from the eye outwards (the last edge 1).
     """
 
-    radius: float = 16.0
-    fade_start: float = 9.0
+    radius: float = 30.0
+    fade_start: float = 20.0
     density: dict = field(default_factory=lambda: dict(DEFAULT_DENSITY))
     blades: int = 240
     herbs: int = 4
     variants: int = 3
     seed: int = 0
-    rings: tuple = ((1.0, 1.0),)
+    rings: tuple = DEFAULT_RINGS
 
     def ring_patches(self) -> list[tuple[int, float, int]]:
         """Per ring (blades kept, width scale, segments): ring k holds the first ``blades ·
@@ -78,12 +83,12 @@ class CoverSettings:
         gains blades, the others stay), widths scaled so that the blades' cover stays that of
         ``blades`` blades (the sward BRDF's measurement) — except nearer than the base ring,
         where the extra blades add cover (√ scaling); one segment (one triangle) a blade where
-        the ring has under half the base density."""
+        the ring has at most half the base density."""
         out = []
         for _, m in self.rings:
             keep = max(1, int(round(self.blades * m)))
             width = 1.0 / m if m < 1.0 else 1.0 / np.sqrt(m)
-            out.append((keep, float(width), 1 if m < 0.5 else 2))
+            out.append((keep, float(width), 1 if m <= 0.5 else 2))
         return out
 
     def blades_max(self) -> int:

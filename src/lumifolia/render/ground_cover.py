@@ -193,9 +193,12 @@ class GroundCoverGPU:
         ctx.disable(moderngl.CULL_FACE)
         model_of = p.ring * self.settings.variants + p.variant
         self.last_blades = 0
+        # near to far within each draw: blades in front are drawn first, so the depth test
+        # rejects what they hide wherever the rasteriser tests depth before shading
+        near_first = np.argsort(np.linalg.norm(p.matrices[:, :3, 3] - lights.eye, axis=1))
         for k, mg in enumerate(self.models):
-            sel = model_of == k
-            n = int(sel.sum())
+            sel = near_first[model_of[near_first] == k]
+            n = int(sel.size)
             self.last_blades += n * self.model_blades[k]
             if n == 0:
                 continue

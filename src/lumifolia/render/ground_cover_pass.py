@@ -51,6 +51,9 @@ class GroundPass:
         self._skirt: Skirt | None = None
         self._skirt_gpu: TerrainGPU | None = None
         self._cover: GroundCoverGPU | None = None
+        self._covers: dict[str, GroundCoverGPU] = {}
+        # CoverSettings to draw instead of the scene's (benchmarks: variants side by side)
+        self.cover_override = None
 
     def prepare(self, gpu: SceneGPU) -> None:
         """Once per uploaded scene, before its first frame (the skirt and the cover are built
@@ -131,8 +134,10 @@ class GroundPass:
                 ground=ground,
             )
         if settings.ground_cover:
-            if self._cover is None:
-                self._cover = GroundCoverGPU(ctx, gpu.baked)
+            key = repr(self.cover_override)
+            if key not in self._covers:
+                self._covers[key] = GroundCoverGPU(ctx, gpu.baked, self.cover_override)
+            self._cover = self._covers[key]
             tris += self._cover.draw(self.programs, gpu, lights, setup, white, settings.prt)
         ctx.disable(moderngl.CULL_FACE)
         return tris
@@ -179,8 +184,9 @@ class GroundPass:
     def release(self) -> None:
         if self._skirt_gpu is not None:
             self._skirt_gpu.release()
-        if self._cover is not None:
-            self._cover.release()
+        for c in self._covers.values():
+            c.release()
+        self._covers = {}
         self._skirt_gpu = None
         self._cover = None
         self._skirt = None
