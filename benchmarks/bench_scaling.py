@@ -327,6 +327,7 @@ def terrain_halo(args) -> None:
             continue
         t = time.perf_counter()
         tiles = tt.plan(smp.pts, xz, origin, args.tile, h)
+        key0 = tt.base_key(base, proxies, order, n_dirs, args.tile, h)
         vals = np.zeros((len(smp.pts), order * order), np.float32)
         import tempfile
 
@@ -334,7 +335,8 @@ def terrain_halo(args) -> None:
             for tile in tiles:
                 xf = tl.tile_transforms(scene, tile)
                 p, n = smp.pts[tile.samples], smp.nrm[tile.samples]
-                r = tt.compute_tile(base, proxies, xf, p, n, order, n_dirs, "k", d)
+                key = tt.tile_key(key0, xf, p, n)
+                r = tt.compute_tile(base, proxies, xf, p, n, order, n_dirs, key, d)
                 vals[tile.samples] = r["transfer"]
         tv = tt.assemble(smp, vals)
         secs = time.perf_counter() - t

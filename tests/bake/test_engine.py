@@ -3,8 +3,8 @@
 One local Ray cluster of 2 workers for the module (``ray.init(num_cpus=2)``: CI has two
 cores), shut down after. The stand scene is cut into 9 lighting tiles and 16 terrain tiles
 (tile sizes and threshold shrunk in the driver, where the plan is made), so every kind of
-task runs: PRT per species, 16 terrain tiles, 9 tile tasks, 9 interpolation tasks and 2
-impostor captures (GL in a worker).
+task runs: PRT and the crown volume per species, 16 terrain tiles, 9 tile tasks, 9
+interpolation tasks and 2 impostor captures (GL in a worker).
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def scene():
 
 @pytest.fixture(scope="module")
 def local_bake(cluster, scene, tmp_path_factory):
-    return bake(scene, TINY, cache_dir=tmp_path_factory.mktemp("local"))
+    return bake(scene, TINY, cache_dir=tmp_path_factory.mktemp("local"), crown_volume=True)
 
 
 def arrays(b) -> dict[str, np.ndarray]:
@@ -50,6 +50,7 @@ def arrays(b) -> dict[str, np.ndarray]:
         for k, tr in enumerate(bs.transfers):
             out[f"shadowed:{name}:{k}"] = tr.shadowed
             out[f"inter:{name}:{k}"] = tr.interreflected
+        out[f"volume:{name}"] = bs.volume.coeffs
         for f in ("albedo", "normal", "transmit", "transfer"):
             if getattr(bs.impostor, f, None) is not None:
                 out[f"impostor.{f}:{name}"] = np.asarray(getattr(bs.impostor, f))
@@ -57,7 +58,7 @@ def arrays(b) -> dict[str, np.ndarray]:
 
 
 def test_ray_gives_the_local_arrays_bit_for_bit(local_bake, scene, tmp_path):
-    r = bake(scene, TINY, engine="ray", cache_dir=tmp_path)
+    r = bake(scene, TINY, engine="ray", cache_dir=tmp_path, crown_volume=True)
     a, b = arrays(local_bake), arrays(r)
     assert set(a) == set(b) and len(a) > 10
     for k in a:
@@ -65,7 +66,7 @@ def test_ray_gives_the_local_arrays_bit_for_bit(local_bake, scene, tmp_path):
         assert np.array_equal(a[k], b[k]), k
     s = summary(r)
     assert s["engine"] == "ray" and s["workers"] == 2
-    assert s["tasks"] == 2 + 16 + 9 + 9 + 2 and s["resumed_tasks"] == 0
+    assert s["tasks"] == 2 + 2 + 16 + 9 + 9 + 2 and s["resumed_tasks"] == 0
     terrain = [k for k in r.report["engine"]["task_seconds"] if k.startswith("terrain")]
     assert len(terrain) == 16 and all(k.startswith("terrain:tile:") for k in terrain)
     pids = s["worker_peak_rss_mb"]
@@ -87,9 +88,16 @@ def test_interrupted_ray_bake_resumes_from_finished_tasks(local_bake, scene, tmp
             raise Interrupt  # the driver stops here, like Ctrl-C; the rest is cancelled
 
     with pytest.raises(Interrupt):
-        bake(scene, TINY, engine="ray", cache_dir=tmp_path, progress=stop_after_five)
+        bake(
+            scene,
+            TINY,
+            engine="ray",
+            cache_dir=tmp_path,
+            progress=stop_after_five,
+            crown_volume=True,
+        )
     assert len(seen) == 5
-    again = bake(scene, TINY, engine="ray", cache_dir=tmp_path)
+    again = bake(scene, TINY, engine="ray", cache_dir=tmp_path, crown_volume=True)
     rep = again.report["engine"]
     # at least the five finished tasks came from the cache (tasks still running when the
     # driver stopped may have finished too); the rest was computed

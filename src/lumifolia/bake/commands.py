@@ -1,4 +1,4 @@
-"""CLI: ``lumifolia bake [SCENE] [--quality draft|final] [--cache-dir DIR]
+"""CLI: ``lumifolia bake [SCENE] [--quality draft|final] [--cache-dir DIR] [--crown-volume]
 [--engine local|ray] [--address ADDR] [--workers N] [--json]``.
 
 Runs the bake alone (render, view, bench and compare bake what is missing themselves) and
@@ -31,6 +31,11 @@ def register(subparsers) -> None:
     p.add_argument("--no-local-env", action="store_true", help="every instance sees the open sky")
     p.add_argument("--no-terrain-prt", action="store_true", help="no terrain sky transfer")
     p.add_argument("--no-lod", action="store_true", help="level 0 only: no simplified levels")
+    p.add_argument(
+        "--crown-volume",
+        action="store_true",
+        help="also bake each species' crown-interior visibility volume (used by full render)",
+    )
     p.add_argument(
         "--engine",
         choices=["local", "ray"],
@@ -81,6 +86,7 @@ def run(args: argparse.Namespace) -> dict:
         workers=args.workers,
         progress=True,
         cache_dir=args.cache_dir,
+        crown_volume=args.crown_volume,
     )
     return {"quality": args.quality, **summary(baked)}
 

@@ -20,7 +20,7 @@ def summary(baked: BakedScene) -> dict:
     hits = dict(baked.cache_hits)
     # per part: how many of its pieces came from the cache ("3/4 cached")
     parts: dict[str, str] = {}
-    for name in ("transfer", "terrain", "lighting", "impostor"):
+    for name in ("transfer", "terrain", "lighting", "impostor", "volume"):
         mine = [v for k, v in hits.items() if k == name or k.startswith(name + ":")]
         if mine:
             parts["impostors" if name == "impostor" else name] = (

@@ -10,6 +10,10 @@ an interrupted bake resumes from the parts — and, for PRT, the chunks — alre
     terrain     the terrain's sky-visibility transfer (<cache>/envlight/terrain-*.npz)
     lighting    local environments → clusters → interpolation (<cache>/envlight/env-*, lighting-*)
     impostors   the far level's atlas per distinct model (<cache>/impostors)
+    volume      with ``crown_volume=True`` and PRT on: the crown-interior visibility volume per
+                distinct model (``bake.volume_part``'s grid; <cache>/transfer/volume, where
+                ``lumifolia compare``'s ``add_volumes`` finds it), which the renderer applies
+                with ``RenderSettings.crown_volume``
 
 The parts run as tasks (``lumifolia.bake.engine``): PRT per distinct model, the terrain, the
 lighting per tile of instances (``envlight.tiles``; one task for scenes below the tiling
@@ -77,11 +81,13 @@ def memory_estimate(scene: Scene, settings: BakeSettings) -> int:
     return int(total)
 
 
-def _plan(scene: Scene, settings: BakeSettings) -> list[str]:
+def _plan(scene: Scene, settings: BakeSettings, crown_volume: bool = False) -> list[str]:
     """The part names this bake runs."""
     parts = ["levels"]
     if settings.prt_samples > 0:
         parts.append("transfer")
+        if crown_volume:  # the volume is a ratio applied to the PRT: nothing to apply without
+            parts.append("volume")
     if settings.terrain_prt and scene.terrain is not None:
         parts.append("terrain")
     if settings.local_env and scene.n_instances > 1:
@@ -134,6 +140,7 @@ def bake(
     progress=False,
     cache_dir: str | Path | None = None,
     ctx=None,
+    crown_volume: bool = False,
 ) -> BakedScene:
     """Bake ``scene`` (read only) with ``settings``; every part cached under ``cache_dir``.
 
@@ -145,6 +152,11 @@ def bake(
     use its subfolders transfer/, envlight/ and impostors/ — on a cluster a shared folder.
     ctx: a moderngl context for the impostor capture under the local engine (default: the
     shared one, made when needed; Ray workers make their own).
+    crown_volume: also bake each species' crown-interior visibility volume (with PRT on), the
+    per-fragment occlusion ``RenderSettings.crown_volume`` applies in full mode. Off by
+    default: it costs 2–3 CPU s a small model and more on real crowns (docs/bake.md), which
+    library callers and tests of other parts need not pay; ``lumifolia bake --crown-volume``,
+    and render/compare pass ``RenderSettings.crown_volume``.
     """
     from lumifolia.bake.engine import make_runner
 
@@ -159,14 +171,14 @@ def bake(
     ensure_writable_dir(root, "bake cache folder")  # before minutes of work, not after
     t_all = time.perf_counter()
     with make_runner(engine, address, workers) as runner:
-        baked = _bake(scene, settings, runner, root, progress, ctx)
+        baked = _bake(scene, settings, runner, root, progress, ctx, crown_volume)
     baked.timings["total"] = time.perf_counter() - t_all
     rep = baked.report["engine"]
     rep["peak_rss_mb"] = round(peak_rss_mb(), 1)
     return baked
 
 
-def _bake(scene, settings, runner, root: Path, progress, ctx) -> BakedScene:
+def _bake(scene, settings, runner, root: Path, progress, ctx, crown_volume=False) -> BakedScene:
     from lumifolia.bake.engine import Task
     from lumifolia.bake.engine.lighting import TiledLighting, tiled
     from lumifolia.bake.engine.tasks import (
@@ -174,11 +186,12 @@ def _bake(scene, settings, runner, root: Path, progress, ctx) -> BakedScene:
         lighting_task,
         terrain_task,
         transfer_task,
+        volume_task,
     )
     from lumifolia.bake.engine.terrain import TiledTerrain
     from lumifolia.bake.engine.terrain import tiled as terrain_tiled
 
-    plan = _plan(scene, settings)
+    plan = _plan(scene, settings, crown_volume)
     timings: dict[str, float] = {name: 0.0 for name in plan}
     hits: dict[str, bool] = {}
     files: dict[str, Path | str] = {}
@@ -205,6 +218,11 @@ def _bake(scene, settings, runner, root: Path, progress, ctx) -> BakedScene:
             bs = by_model[id(sp.model)]
             args = (bs.levels, settings, str(root / "transfer"))
             tasks.append(Task(f"transfer:{bs.name}", "transfer", transfer_task, args))
+    if "volume" in plan:
+        for sp in distinct:
+            bs = by_model[id(sp.model)]
+            args = (bs.levels[0], str(root / "transfer"), runner.threads)
+            tasks.append(Task(f"volume:{bs.name}", "volume", volume_task, args))
     shared_scene = None
     lighting = None
     terrain_tiles = None
@@ -282,6 +300,12 @@ def _bake(scene, settings, runner, root: Path, progress, ctx) -> BakedScene:
                 o.cached,
             )
 
+    for sp in distinct:
+        if "volume" in plan:
+            bs = by_model[id(sp.model)]
+            o = done[f"volume:{bs.name}"]
+            bs.volume, hits[f"volume:{bs.name}"] = o.value, o.cached
+
     terrain = None
     if "terrain" in plan:
         if terrain_tiles is not None:
@@ -312,7 +336,9 @@ def _bake(scene, settings, runner, root: Path, progress, ctx) -> BakedScene:
     species = {}
     for sp in scene.species:
         shared = by_model[id(sp.model)]
-        species[sp.name] = BakedSpecies(sp.name, shared.levels, shared.transfers, shared.impostor)
+        species[sp.name] = BakedSpecies(
+            sp.name, shared.levels, shared.transfers, shared.impostor, shared.volume
+        )
     workers_rss: dict[int, float] = {}
     for o in done.values():
         workers_rss[o.pid] = max(workers_rss.get(o.pid, 0.0), o.peak_rss_mb)

@@ -121,6 +121,24 @@ def interpolate_task(view, labels, tile_path: str, key: str, cache_dir: str, k: 
     return r, r["cached"]
 
 
+def volume_task(model, cache_dir: str, threads):
+    """The crown-interior visibility volume of one model's level 0 (``bake/volume_part``'s
+    resolution and samples; cached by ``transfer.volume.compute_volume``)."""
+    from lumifolia.bake.volume_part import VOLUME_ORDER, VOLUME_RESOLUTION, VOLUME_SAMPLES
+    from lumifolia.transfer.volume import compute_volume
+
+    vol = compute_volume(
+        model,
+        resolution=VOLUME_RESOLUTION,
+        order=VOLUME_ORDER,
+        samples=VOLUME_SAMPLES,
+        cache_dir=cache_dir,
+        progress=False,
+        threads=threads or 2,
+    )
+    return vol, vol.cached
+
+
 def impostor_task(model, transfer, settings, root: str):
     """The far level's atlas of one model (GL: the worker's own EGL context)."""
     from lumifolia.bake.parts import bake_impostor_part
