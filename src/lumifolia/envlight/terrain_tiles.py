@@ -37,9 +37,13 @@ from lumifolia.scene.types import Scene
 
 VERSION = "terrain-tiles-1"
 TILE_SIZE = 200.0  # metres, as the lighting's tiles
-# metres of plants around a tile. Measured against the untiled transfer (docs/scaling.md,
-# benchmarks/bench_scaling.py terrain-halo): see HALO_TABLE there.
-HALO = 100.0
+# metres of plants around a tile. Measured against the untiled transfer on the default meadow
+# (100 m tiles; vertices' irradiance under a uniform sky, relative; docs/scaling.md,
+# benchmarks/bench_scaling.py terrain-halo): mean / p99 / max 19 / 150 / 380 % with no halo,
+# 1.1 / 6.0 / 14 % at 25 m, 0.15 / 1.1 / 4.0 % at 50 m, 0.011 / 0.23 / 1.3 % at 100 m. Missing
+# crowns only let sky in (brighter, never darker). 50 m, the lighting's halo: below the 64
+# directions' own error, at 2.25× the tile's plants in its occlusion scene (100 m: 4×).
+HALO = 50.0
 CHUNK = 8192  # rays are traced in chunks of this many samples (as terrain_transfer_with)
 
 
