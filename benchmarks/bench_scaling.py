@@ -13,7 +13,8 @@ untiled one, over all plants and over those within one halo of a tile border, be
 sampling noise (the untiled result with its direction set turned: an independent estimate).
 
 ``scaling``: warms the cache's scene-independent parts (PRT, impostors, terrain) with one bake,
-then bakes the lighting cold (its tile files removed) with the Ray engine and 1, 2, 4 workers:
+then bakes the lighting cold (its tile files removed; ``--cold-terrain``: the terrain's too)
+with the Ray engine and 1, 2, 4 workers:
 wall seconds, speed-up, the driver's peak RSS and each worker's. ``--side S`` keeps the
 instances of ``--scene`` within the central S × S metres (meadow_1m with --side 1000 is a
 quarter of it, ~250k instances): what fits this shared 2-core machine's time.
@@ -184,8 +185,9 @@ def scaling(args) -> None:
     base = None
     for w in [int(x) for x in args.workers.split(",")]:
         for f in (cache / "envlight").glob("*"):
-            if not args.keep and f.name.startswith(("tile-", "interp-")):
-                f.unlink()  # the lighting cold; PRT, terrain, impostors stay warm
+            cold = ("tile-", "interp-") + (("terrain-",) if args.cold_terrain else ())
+            if not args.keep and f.name.startswith(cold):
+                f.unlink()  # the lighting (and the terrain) cold; PRT, impostors stay warm
         r = _child(args.scene, args.side, w, cache)
         light = r["seconds"].get("lighting", 0.0)  # the lighting tasks' seconds, summed
         base = base or r["seconds"]["total"]
@@ -215,6 +217,8 @@ def _pick(r: dict) -> dict:
         "tasks": r["tasks"],
         "resumed_tasks": r["resumed_tasks"],
         "total_s": r["seconds"]["total"],
+        "part_seconds": r["seconds"],  # per part, its tasks' wall seconds summed
+        "cpu_seconds": r.get("cpu_seconds", {}),  # per part, its tasks' CPU seconds summed
         "load_s": r["load_seconds"],
         "load_peak_rss_mb": r["load_peak_rss_mb"],
         "driver_peak_rss_mb": r["peak_rss_mb"],
@@ -383,6 +387,9 @@ def main() -> None:
     s.add_argument("--clean", action="store_true")
     s.add_argument("--no-warm", action="store_true", help="no local warm-up bake first")
     s.add_argument("--keep", action="store_true", help="keep the lighting's tile files")
+    s.add_argument(
+        "--cold-terrain", action="store_true", help="the terrain transfer cold in each run too"
+    )
     t = sub.add_parser("tile")
     t.add_argument("--scene", default="meadow_100k")
     th = sub.add_parser("terrain-halo")
