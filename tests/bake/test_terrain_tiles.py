@@ -150,3 +150,39 @@ def test_tiled_bake_uses_terrain_tiles(tmp_path, monkeypatch):
     monkeypatch.setattr(tt, "HALO", 0.0)
     one = bake(s, TINY, cache_dir=tmp_path)
     assert np.array_equal(one.terrain_transfer, ref)
+
+
+def test_a_tile_task_holds_only_its_neighbourhood(stand, tmp_path):
+    """The memory bound: plants beyond a tile's halo never enter its task. Adding 3,000
+    plants 150–250 m away leaves the stand's tiles' members, keys and transfers as they were."""
+    from dataclasses import replace
+
+    from lumifolia.scene.placement import instance_transforms
+    from lumifolia.scene.types import PlacedSpecies
+
+    s, pr, smp, _ = stand
+    rng = np.random.default_rng(5)
+    far = rng.uniform(150.0, 250.0, (3000, 2)) * rng.choice([-1.0, 1.0], (3000, 2))
+    m = instance_transforms(far[:, 0], np.zeros(3000), far[:, 1], np.zeros(3000), np.ones(3000))
+    grass = s.species[1]
+    big = replace(
+        s,
+        species=[
+            s.species[0],
+            PlacedSpecies(grass.name, grass.model, np.concatenate([grass.world_from_object, m])),
+        ],
+    )
+    origin = s.terrain.positions[:, [0, 2]].astype(np.float64).min(0)
+    size, halo = 10.0, 10.0
+    small_t = tt.plan(smp.pts, tl.instance_positions(s)[:, [0, 2]], origin, size, halo)
+    big_t = tt.plan(smp.pts, tl.instance_positions(big)[:, [0, 2]], origin, size, halo)
+    base, base_big = tl.base_scene(s), tl.base_scene(big)
+    k0 = tt.base_key(base, pr, ORDER, DIRS, size, halo)
+    assert k0 == tt.base_key(base_big, pr, ORDER, DIRS, size, halo)
+    for a, b in zip(small_t, big_t):
+        assert np.array_equal(a.samples, b.samples) and np.array_equal(a.members, b.members)
+        xa, xb = tl.tile_transforms(s, a), tl.tile_transforms(big, b)
+        assert all(np.array_equal(u, v) for u, v in zip(xa, xb))  # the task's whole input
+        p, n = smp.pts[a.samples], smp.nrm[a.samples]
+        assert tt.tile_key(k0, xa, p, n) == tt.tile_key(k0, xb, p, n)
+    assert sum(len(t.members) for t in big_t) == sum(len(t.members) for t in small_t)
