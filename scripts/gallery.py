@@ -102,6 +102,14 @@ def gallery(a: argparse.Namespace) -> dict:
         "backlit": [str(_meadow_variant(quarry, (0.0, 18.0), sun_az, "backlit", work))],
         "low_sun": [str(_meadow_variant(quarry, (0.0, 18.0), sun_az + 180.0, "low_sun", work))],
     }
+    if a.views:
+        wanted = a.views.split(",")
+        unknown = sorted(set(wanted) - set(views))
+        if unknown:
+            raise SystemExit(
+                f"gallery: unknown view(s) {', '.join(unknown)} (of {', '.join(views)})"
+            )
+        views = {k: v for k, v in views.items() if k in wanted or (a.steps and k == "low_sun")}
     size = ["--width", str(a.width), "--height", str(a.height), "--quality", a.quality]
     out: dict = {"views": {}, "sun_azimuth_deg": sun_az, "quality": a.quality, "steps": {}}
     for name, args in views.items():
@@ -487,6 +495,7 @@ def main(argv: list[str] | None = None) -> int:
         s.add_argument(
             "--steps", action="store_true", help="render: also low_sun feature by feature"
         )
+        s.add_argument("--views", default="", help="render: only these views (comma list)")
         s.add_argument(
             "--quality",
             choices=("draft", "final"),
