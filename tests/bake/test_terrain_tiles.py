@@ -13,6 +13,7 @@ import pytest
 from bake.scenes import TINY, stand_scene
 from lumifolia import sh
 from lumifolia.bake import bake
+from lumifolia.bake.report import summary
 from lumifolia.envlight import terrain_tiles as tt
 from lumifolia.envlight import tiles as tl
 from lumifolia.envlight.prepare import compute_terrain_transfer, scene_proxies
@@ -140,6 +141,8 @@ def test_tiled_bake_uses_terrain_tiles(tmp_path, monkeypatch):
     b = bake(s, TINY, cache_dir=tmp_path)
     keys = [k for k in b.report["engine"]["task_seconds"] if k.startswith("terrain")]
     assert len(keys) == 16 and all(k.startswith("terrain:tile:") for k in keys)
+    rep = summary(b)["terrain"]
+    assert rep["tiles"] == 16 and rep["tile_size_m"] == 10.0 and rep["halo_m"] == 10.0
     ref = compute_terrain_transfer(s, TINY.sh_order, 64, use_cache=False)[0]
     d = b.terrain_transfer - ref
     assert d.shape == ref.shape and (d[:, 0] >= -2e-6).all() and np.abs(d).max() < 0.01

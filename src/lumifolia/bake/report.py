@@ -64,6 +64,8 @@ def summary(baked: BakedScene) -> dict:
             )
             if k in lighting
         },
+        # tiled terrain transfer (scenes above the tiling threshold): tiles, size, halo
+        "terrain": dict(baked.report.get("terrain", {})),
         "bytes_on_disk": bytes_on_disk(files),
         "files": files,
         "settings": dict(baked.settings.__dict__),

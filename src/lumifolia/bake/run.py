@@ -354,6 +354,7 @@ def _bake(scene, settings, runner, root: Path, progress, ctx, crown_volume=False
         report={
             "files": {k: str(v) for k, v in files.items() if v is not None},
             "lighting": lighting_stats,
+            "terrain": {} if terrain_tiles is None else terrain_tiles.stats(),
             "engine": {
                 "engine": runner.name,
                 "workers": runner.workers,

@@ -85,6 +85,15 @@ class TiledTerrain:
             out.append(Task(self.name(tile), "terrain", terrain_tile_task, args))
         return out
 
+    def stats(self) -> dict:
+        return {
+            "tiles": len(self.tiles),
+            "tile_size_m": self.tile_size,
+            "halo_m": self.halo,
+            "samples": len(self.samples.pts),
+            "plants_per_tile_max": max((len(t.members) for t in self.tiles), default=0),
+        }
+
     def result(self, done: dict[str, Outcome]) -> tuple[np.ndarray, dict[str, str], bool]:
         """(the (V, n²) float32 transfer, cache files by tile, whether all came from cache)."""
         values = np.zeros((len(self.samples.pts), self.order**2), np.float32)
