@@ -17,7 +17,20 @@ import numpy as np
 from lumifolia.lod.cull import cull_spheres
 from lumifolia.lod.select import LodChoice, LodSettings, projected_size_px, select_lod
 
-CASTER_MIN_LEVEL = (0, 1, 2, 2)  # per cascade: the finest level a shadow caster is drawn at
+CASTER_MIN_LEVEL = (0, 1, 2, 2)  # per cascade: the coarsest caster a small plant may get
+# A plant spanning at least this many shadow texels casts at its camera level in every cascade.
+# Why: in `lod check` the level-floor per cascade alone put level 1 (and level 0) under
+# impostor casters in the far cascades and level 1 under level-1 casters where level 0 got
+# level-0 ones: Birch_1 at noon read 1.27 at level 1; with each level casting itself 0.99
+# (level-0 casters onto level-1 cards: 0.96, their leaves are elsewhere). See docs/lod_viewer.md.
+CASTER_COARSE_BELOW_TEXELS = 96.0
+
+
+def caster_texels(light_clip: np.ndarray, radii: np.ndarray, tile_px: int) -> np.ndarray:
+    """Each bounding sphere's diameter in shadow texels of an orthographic light frustum whose
+    clip x spans ``tile_px`` texels (the light's clip matrix scales world x by |row 0|)."""
+    sx = float(np.linalg.norm(np.asarray(light_clip, np.float64)[0, :3]))
+    return np.asarray(radii, np.float64) * sx * float(tile_px)
 
 
 @dataclass
@@ -156,6 +169,7 @@ def plan_frame(
     height_px: int,
     lod: LodSettings | None,
     light_clips: list[np.ndarray] | None = None,
+    shadow_tile_px: int = 2048,
 ) -> FramePlan:
     """Cull, select levels and split into batches (camera and, per ``light_clips`` entry,
     the shadow casters inside that light frustum)."""
@@ -171,10 +185,13 @@ def plan_frame(
             casters.append([])
             continue
         lit = cull_spheres(m, bounds.centers, bounds.radii)
-        # coarser casters where the shadow texels are coarser: cascade i casts at level ≥ i
-        # (the two far cascades with impostors), and plants the camera does not see at
-        # level ≥ 1 (a full plant behind the viewer is the dearest caster of all)
-        floor = np.maximum(CASTER_MIN_LEVEL[min(i, len(CASTER_MIN_LEVEL) - 1)], ~visible * 1)
+        # A plant's caster is its camera level: a crown shadows itself right only with its own
+        # geometry. Coarser casters (level ≥ CASTER_MIN_LEVEL[i]) where the plant spans fewer
+        # than CASTER_COARSE_BELOW_TEXELS shadow texels or the camera does not see it (then at
+        # level ≥ 1 too: a full plant behind the viewer is the dearest caster of all).
+        coarse = CASTER_MIN_LEVEL[min(i, len(CASTER_MIN_LEVEL) - 1)]
+        small = caster_texels(m, bounds.radii, shadow_tile_px) < CASTER_COARSE_BELOW_TEXELS
+        floor = np.where(small | ~visible, np.maximum(coarse, ~visible * 1), 0)
         casters.append(_batches(bounds, choice, lit, fades=False, min_level=floor))
     levels = max(int(bounds.n_levels.max()) if bounds.n_levels.size else 1, 1)
     per_level = [0] * levels
