@@ -4,6 +4,7 @@
     python benchmarks/bench_scaling.py scaling [--scene meadow_100k] [--side 1000] \
         [--workers 1,2,4] [--cache DIR]
     python benchmarks/bench_scaling.py tile [--scene meadow_100k]
+    python benchmarks/bench_scaling.py terrain-tile [--scene meadow_1m]
     python benchmarks/bench_scaling.py terrain-halo [--scene meadow_100k] [--tile 200] \
         [--halos 0,25,50,100,200]
 
@@ -371,6 +372,66 @@ def terrain_halo(args) -> None:
         )
 
 
+def terrain_tile(args) -> None:
+    """The largest terrain tile task alone in this fresh process (as ``tile`` for the
+    lighting): seconds on one thread, its own peak memory, bytes in and out."""
+    import gc
+    import pickle
+    import tempfile
+
+    from lumifolia.bake.engine.tasks import peak_rss_mb
+    from lumifolia.envlight import terrain_tiles as tt
+    from lumifolia.envlight import tiles as tl
+    from lumifolia.envlight.prepare import scene_proxies
+    from lumifolia.scene import load_scene, resolve_scene
+
+    scene = load_scene(resolve_scene(args.scene))
+    proxies = scene_proxies(scene)
+    smp = tt.samples(scene, tt.sample_spacing(scene, proxies))
+    origin = scene.terrain.positions[:, [0, 2]].astype(np.float64).min(0)
+    tiles = tt.plan(smp.pts, tl.instance_positions(scene)[:, [0, 2]], origin)
+    t = max(tiles, key=lambda t: len(t.members))
+    base = tl.base_scene(scene)
+    xf = tl.tile_transforms(scene, t)
+    p, n = smp.pts[t.samples], smp.nrm[t.samples]
+    key = tt.tile_key(tt.base_key(base, proxies, 5, 64, tt.TILE_SIZE, tt.HALO), xf, p, n)
+    shared_bytes = len(pickle.dumps((base, proxies), protocol=5))
+    own_bytes = len(pickle.dumps((xf, p, n), protocol=5))
+    before = peak_rss_mb()
+    n_inst = scene.n_instances
+    del scene
+    gc.collect()
+    open("/proc/self/clear_refs", "w").write("5")
+    base_rss = peak_rss_mb()
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as d:
+        r = tt.compute_tile(base, proxies, xf, p, n, 5, 64, key, d, 1)
+        secs = time.perf_counter() - t0
+    print(
+        json.dumps(
+            {
+                "what": "terrain-tile",
+                "scene": args.scene,
+                "instances": n_inst,
+                "tiles": len(tiles),
+                "samples": len(t.samples),
+                "plants": len(t.members),
+                "plants_per_tile_mean": float(np.mean([len(x.members) for x in tiles])),
+                "seconds_one_thread": secs,
+                "rss_before_mb": base_rss,
+                "tile_peak_rss_mb": peak_rss_mb(),
+                "tile_working_set_mb": peak_rss_mb() - base_rss,
+                "load_peak_rss_mb": before,
+                "bytes_shared_once": shared_bytes,
+                "bytes_in": own_bytes,
+                "bytes_out": len(pickle.dumps(r, protocol=5)),
+                "loadavg": os.getloadavg(),
+            }
+        ),
+        flush=True,
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -396,8 +457,16 @@ def main() -> None:
     th.add_argument("--scene", default="meadow_100k")
     th.add_argument("--tile", type=float, default=200.0)
     th.add_argument("--halos", default="0,25,50,100,200")
+    tt_ = sub.add_parser("terrain-tile")
+    tt_.add_argument("--scene", default="meadow_1m")
     args = ap.parse_args()
-    cmds = {"halo": halo, "scaling": scaling, "tile": tile, "terrain-halo": terrain_halo}
+    cmds = {
+        "halo": halo,
+        "scaling": scaling,
+        "tile": tile,
+        "terrain-halo": terrain_halo,
+        "terrain-tile": terrain_tile,
+    }
     cmds[args.cmd](args)
 
 
