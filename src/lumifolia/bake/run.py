@@ -7,7 +7,9 @@ an interrupted bake resumes from the parts — and, for PRT, the chunks — alre
                 it costs well under a second and its inputs are the model itself)
     transfer    PRT of level 0 (``transfer.run_transfer``: <cache>/transfer); coarser levels
                 reprojected from it (``transfer.reproject.transfer_for_level``, not cached)
-    terrain     the terrain's sky-visibility transfer (<cache>/envlight/terrain-*.npz)
+    terrain     the terrain's sky-visibility transfer (<cache>/envlight/terrain-*.npz; above the
+                tiling threshold per 200 m tile of terrain samples with the plants within a
+                50 m halo, ``envlight.terrain_tiles``: <cache>/envlight/terrain-tile-*.npz)
     lighting    local environments → clusters → interpolation (<cache>/envlight/env-*, lighting-*)
     impostors   the far level's atlas per distinct model (<cache>/impostors)
     volume      with ``crown_volume=True`` and PRT on: the crown-interior visibility volume per
@@ -15,9 +17,10 @@ an interrupted bake resumes from the parts — and, for PRT, the chunks — alre
                 ``lumifolia compare``'s ``add_volumes`` finds it), which the renderer applies
                 with ``RenderSettings.crown_volume``
 
-The parts run as tasks (``lumifolia.bake.engine``): PRT per distinct model, the terrain, the
-lighting per tile of instances (``envlight.tiles``; one task for scenes below the tiling
-threshold), then impostors per model and interpolation per tile. ``engine="local"`` runs them
+The parts run as tasks (``lumifolia.bake.engine``): PRT per distinct model, the terrain (per
+tile for large scenes), the lighting per tile of instances (``envlight.tiles``; one task for
+scenes below the tiling threshold), then impostors per model and interpolation per tile.
+``engine="local"`` runs them
 here in order, ``engine="ray"`` as Ray tasks; both run the same tasks on the same inputs, so
 the arrays are the same (tested, tests/bake/test_engine.py).
 
