@@ -20,9 +20,8 @@ an interrupted bake resumes from the parts — and, for PRT, the chunks — alre
 The parts run as tasks (``lumifolia.bake.engine``): PRT per distinct model, the terrain (per
 tile for large scenes), the lighting per tile of instances (``envlight.tiles``; one task for
 scenes below the tiling threshold), then impostors per model and interpolation per tile.
-``engine="local"`` runs them
-here in order, ``engine="ray"`` as Ray tasks; both run the same tasks on the same inputs, so
-the arrays are the same (tested, tests/bake/test_engine.py).
+``engine="local"`` runs them here in order, ``engine="ray"`` as Ray tasks; both run the same
+tasks on the same inputs, so the arrays are the same (tested, tests/bake/test_engine.py).
 
 The Scene is only read. Nothing here draws a frame: the impostor capture is the only GL use.
 """
