@@ -39,7 +39,7 @@ def test_open_ground_signature_is_analytic(tmp_path):
     xz = np.array([[0.0, 0.0], [40.0, 0.0], [0.0, 40.0]])
     s = flat_scene(xz, leaf_ball(n_leaves=60), size=400.0, spacing=20.0, ground_albedo=rho)
     feat, groups, _, cached = scene_signature(s, 256, cache_dir=tmp_path)
-    assert not cached and groups == n_groups() == len(SKY_GRADIENTS) + 13
+    assert not cached and groups == n_groups() == len(SKY_GRADIENTS) + 57
     assert feat.shape == (3, 6 * groups)
     f = feat.reshape(3, groups, 6)
     side = np.pi * (1 + rho) / 2
@@ -93,13 +93,12 @@ def test_clusters_and_weights_ignore_the_sky(shared_data, tmp_path):
 
 
 def test_signature_directions_are_stored_ones():
+    """Every stored sun direction (relit suns are blends of them), the zenith last."""
     from lumifolia.envlight.sundirs import SunDirections
 
     sd = SunDirections()
     idx = signature_directions(sd)
-    assert len(idx) == 13 and idx[-1] == sd.count - 1
-    elev = np.degrees(np.arcsin(sd.directions()[idx, 1]))
-    assert elev.min() == pytest.approx(8.0) and elev.max() == pytest.approx(90.0)
+    assert np.array_equal(idx, np.arange(sd.count))
 
 
 def test_damaged_signature_cache_heals(tmp_path, caplog):

@@ -104,6 +104,9 @@ class Clustering:
         return self.node_leaf[node]
 
 
+_SPLIT_DIMS = 12  # feature dimensions the split planes are chosen in (see cluster_environments)
+
+
 def _member_errors(feat: np.ndarray, mean: np.ndarray, groups: int = 1) -> np.ndarray:
     if groups > 1:
         return grouped_rel_error(np.broadcast_to(mean[None], feat.shape), feat, groups)
@@ -169,6 +172,13 @@ def cluster_environments(
     split_space = pos / length_scale
     if feature_weight > 0 and n:
         logf = np.log(np.maximum(feat, 1e-6 * max(float(feat.max()), 1e-30)))
+        if logf.shape[1] > _SPLIT_DIMS:
+            # many features (a relightable bake's signature, 19 lightings × 6 normals): split
+            # on their leading principal components — each split's axis is an eigenproblem
+            # in the split space's dimension, and 117² per split dominated the clustering
+            c = logf - logf.mean(axis=0)
+            _, _, vt = np.linalg.svd(c, full_matrices=False)
+            logf = c @ vt[:_SPLIT_DIMS].T
         split_space = np.concatenate([split_space, feature_weight * logf], axis=1)
     max_clusters = max_clusters or max(n, 1)
     # nodes

@@ -146,9 +146,12 @@ def cluster_operator_pass(
     ground_columns: int = GROUND_COLUMNS,
     threads: int | None = None,
     progress: bool = False,
+    grids: dict | None = None,
 ) -> dict:
     """Per-cluster operators in the layout of :class:`lumifolia.envlight.relight.RelightData`
-    (``sky_lo``, ``sun_lo``, ``sky_hi``, ``sun_hi``) plus numbers for the report."""
+    (``sky_lo``, ``sun_lo``, ``sky_hi``, ``sun_hi``) plus numbers for the report.
+    ``grids``: a dict holding the sun grids already built for this geometry (the clustering
+    signature's, envlight/signature.py ``stored_grids``), used when the settings match."""
     from tqdm import tqdm
 
     t0 = time.perf_counter()
@@ -168,8 +171,13 @@ def cluster_operator_pass(
     need = (c * (n2 - rows_hi) + ch * rows_hi) * (w * 8 + (n_in + len(sdirs)) * 3 * 4)
     need += threads * 3 * 4 * _FLOATS_PER_CHUNK
     check_memory(need, f"relight operator ({c} clusters, {len(sdirs)} sun directions)")
-    grid, values = sun_grids(occ, scene, sdirs, grid_columns, grid_layers)
-    ground = sun_grids(occ, scene, sdirs, ground_columns, 1)
+    from lumifolia.envlight.signature import stored_grids  # it imports this module
+
+    if (grid_columns, grid_layers, ground_columns) == (GRID_COLUMNS, GRID_LAYERS, GROUND_COLUMNS):
+        (grid, values), ground = stored_grids(occ, scene, sd, grids)
+    else:
+        grid, values = sun_grids(occ, scene, sdirs, grid_columns, grid_layers)
+        ground = sun_grids(occ, scene, sdirs, ground_columns, 1)
     t_grid = time.perf_counter() - t0
     shader = _Shader(n2, ((grid, values), ground), sdirs)
     assert shader.width == w

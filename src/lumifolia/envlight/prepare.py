@@ -37,6 +37,11 @@ RELIGHT_VERSION = "relight-2"  # 2: a ground-level sun grid per direction
 # (2: averaged over each vertex's triangles instead of point-sampled at the vertex).
 TERRAIN_VERSION = 2
 DEFAULT_THRESHOLD = 0.04
+# A relightable bake's clustering (the sky-independent signature) must hold under every
+# canonical lighting at once, so at 0.04 nearly every meadow plant is its own cluster; 0.07
+# gives about twice the sky-tuned clustering's clusters (meadow: 1 482 against 750–1 100)
+# for 1.6–4.6 % mean error vs exact (sky-tuned 2.3 %), docs/relight.md.
+RELIGHT_THRESHOLD = 0.07
 # mixed-order store: clusters keep bands l ≤ 2 (what irradiance needs); bands 3–4 come from a
 # coarser clustering at DEFAULT_HIGH_BAND_FACTOR × threshold (see cluster_environments)
 DEFAULT_HIGH_BAND_FACTOR = 2.0
@@ -245,6 +250,7 @@ def scene_signature(
         use_cache,
         progress,
         subset,
+        grids=shared,
     )
     return feat, n_groups(), secs, cached
 
@@ -305,7 +311,7 @@ def evaluate(exact: np.ndarray, approx: np.ndarray) -> dict:
 def prepare_scene_lighting(
     scene: Scene,
     order: int = 5,
-    threshold: float = DEFAULT_THRESHOLD,
+    threshold: float | None = None,
     n_dirs: int = 128,
     mode: str = "auto",
     criterion: str = DEFAULT_CRITERION,
@@ -323,8 +329,11 @@ def prepare_scene_lighting(
     ``relightable``: cluster (and weigh the interpolation) on the sky-independent signature
     (envlight/signature.py) instead of the environments under this sky, so a bake under
     any sky gets the same clusters and weights — what relighting it keeps fixed.
+    ``threshold`` None: DEFAULT_THRESHOLD, or RELIGHT_THRESHOLD when relightable.
     The Scene is not changed: the bake puts ``.env_sh`` into ``BakedScene.env_sh``.
     """
+    if threshold is None:
+        threshold = RELIGHT_THRESHOLD if relightable else DEFAULT_THRESHOLD
     env, secs_env, cached, mode = compute_local_environments(
         scene,
         order,
@@ -403,7 +412,7 @@ class LightingPart:
 def scene_lighting(
     scene: Scene,
     order: int = 5,
-    threshold: float = DEFAULT_THRESHOLD,
+    threshold: float | None = None,
     n_dirs: int = 128,
     mode: str = "auto",
     k: int = 8,
@@ -423,7 +432,7 @@ def scene_lighting(
 def scene_lighting_part(
     scene: Scene,
     order: int = 5,
-    threshold: float = DEFAULT_THRESHOLD,
+    threshold: float | None = None,
     n_dirs: int = 128,
     mode: str = "auto",
     k: int = 8,
@@ -460,6 +469,9 @@ def scene_lighting_part(
         "high_band_factor": DEFAULT_HIGH_BAND_FACTOR,
     }
     relightable = relight if relightable is None else relightable
+    if threshold is None:
+        threshold = RELIGHT_THRESHOLD if relightable else DEFAULT_THRESHOLD
+    settings["threshold"] = threshold  # None would give the default one key per meaning
     if relightable:  # clustered on the sky-independent signature: another clustering, key
         settings["clustering"] = SIGNATURE_VERSION
     proxies = scene_proxies(scene)
@@ -517,6 +529,7 @@ def scene_lighting_part(
             progress,
             use_cache,
             occ=shared.get("occ"),
+            grids=shared,
             **rsettings,
         )
         files.append(rpath)
@@ -581,11 +594,12 @@ def build_relight(
     members: int = DEFAULT_MEMBERS,
     sun_directions: SunDirections | None = None,
     grid_columns: int = GRID_COLUMNS,
+    grids: dict | None = None,
 ) -> tuple[RelightData, bool, Path, str]:
     """The relighting operator of a clustered bake: (data, whether from the cache, its file,
     the clustering's digest). The file's key (:func:`relight_key`) holds the geometry, the
     settings and the clustering — not the sky, so every sky a bake is relit to uses the same
-    file."""
+    file. ``grids``: a dict that may hold the sun grids the signature built (shared)."""
     sd = sun_directions or SunDirections()
     idx, w = interpolation_tables(clustering, positions, k)
     h = Hasher().add_array(np.asarray(clustering.labels, np.int64)).add_array(idx).add_array(w)
@@ -610,6 +624,7 @@ def build_relight(
         sun_directions=sd,
         grid_columns=grid_columns,
         progress=progress,
+        grids=grids,
     )
     rd = RelightData(
         order=order,

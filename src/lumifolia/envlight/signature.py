@@ -47,12 +47,13 @@ from lumifolia.envlight.operator import GRID_COLUMNS, GRID_LAYERS, GROUND_COLUMN
 from lumifolia.envlight.sundirs import SunDirections
 from lumifolia.scene.types import Scene
 
-SIGNATURE_VERSION = "signature-1"
-# stored sun directions (indices into SunDirections()'s 57): rings 8°, 24° and 50° at every
-# other azimuth (90° apart) + the zenith — the low rings, where shadows move fastest, and a
-# high one; the operator stores all 57, the clustering only needs to tell plants apart
-SIGNATURE_RINGS = (1, 3, 5)
-SIGNATURE_AZIMUTH_STEP = 2
+SIGNATURE_VERSION = "signature-2"  # 2: every stored sun direction (1: 13 of them)
+# Every stored sun direction: relit environments are blends of the stored directions'
+# bounces, so clusters whose members agree under each of them (with the dome) agree under
+# every blend. docs/relight.md: 13 of the 57 (rings 8/24/50° every 90° + zenith) left
+# rustig_koppie at 6.7 % mean / 34 % max vs exact with 1 009 clusters on the meadow.
+SIGNATURE_RINGS: tuple[int, ...] | None = None  # None: all rings
+SIGNATURE_AZIMUTH_STEP = 1
 SUN_RATIO = 5.0
 SKY_GRADIENTS = (
     (0.0, 0.0, 0.0),
@@ -69,9 +70,10 @@ _FLOATS_PER_CHUNK = 1 << 22
 def signature_directions(sd: SunDirections | None = None) -> np.ndarray:
     """Indices of the stored sun directions the signature uses."""
     sd = sd or SunDirections()
+    rings = range(len(sd.elevations)) if SIGNATURE_RINGS is None else SIGNATURE_RINGS
     idx = [
         r * sd.n_azimuth + a
-        for r in SIGNATURE_RINGS
+        for r in rings
         if r < len(sd.elevations)
         for a in range(0, sd.n_azimuth, SIGNATURE_AZIMUTH_STEP)
     ]
@@ -138,6 +140,26 @@ class _Shader:
         return out
 
 
+def stored_grids(
+    occ: OcclusionScene, scene: Scene, sd: SunDirections, cache: dict | None = None
+) -> tuple:
+    """The operator's sun grids for every stored direction (coarse 3-D, ground level), built
+    once per geometry: ``cache`` (a dict the caller keeps, e.g. the bake's ``shared``) hands
+    them from the signature to the operator pass (envlight/operator.py), which needs the same
+    ones — the grids are most of what either costs."""
+    key = ("sun_grids", sd, GRID_COLUMNS, GRID_LAYERS, GROUND_COLUMNS, id(occ))
+    if cache is not None and key in cache:
+        return cache[key]
+    dirs = sd.directions()
+    g = (
+        sun_grids(occ, scene, dirs, GRID_COLUMNS, GRID_LAYERS),
+        sun_grids(occ, scene, dirs, GROUND_COLUMNS, 1),
+    )
+    if cache is not None:
+        cache[key] = g
+    return g
+
+
 def signature_responses(
     occ: OcclusionScene,
     scene: Scene,
@@ -147,18 +169,20 @@ def signature_responses(
     subset: np.ndarray | None = None,
     threads: int | None = None,
     progress: bool = False,
+    grids: dict | None = None,
+    reduce=None,
 ) -> np.ndarray:
     """Per instance (scene order, or ``subset``'s) the (9, 8 + S) luminance response: SH
-    bands l ≤ 2 of the environment under each march channel (see the module doc)."""
+    bands l ≤ 2 of the environment under each march channel (see the module doc).
+    ``reduce``: applied to each chunk's (m, 9, 8 + S) responses, so only its result (e.g.
+    :func:`signature_features`) is held for all instances."""
     from tqdm import tqdm
 
     sd = sun_directions or SunDirections()
-    sdirs = sd.directions()[signature_directions(sd)]
-    grids = (
-        sun_grids(occ, scene, sdirs, GRID_COLUMNS, GRID_LAYERS),
-        sun_grids(occ, scene, sdirs, GROUND_COLUMNS, 1),
-    )
-    shader = _Shader(grids, sdirs)
+    sel = signature_directions(sd)
+    sdirs = sd.directions()[sel]
+    g = stored_grids(occ, scene, sd, grids)
+    shader = _Shader(((g[0][0], g[0][1][sel]), (g[1][0], g[1][1][sel])), sdirs)
     w = shader.width
     dirs = fibonacci_sphere(n_dirs)
     ybasis = sh.eval_basis(dirs, 3)
@@ -166,7 +190,8 @@ def signature_responses(
     esc_rows[:, :N_SKY] = ybasis[:, :N_SKY]
     pts, npts = sample_points(occ, multi_point)
     ids = np.arange(occ.n_instances) if subset is None else np.asarray(subset, np.int64)
-    out = np.zeros((len(ids), 9, w), np.float32)
+    reduce = reduce or (lambda r: r)
+    out = None
     chunk = max(1, _FLOATS_PER_CHUNK // (n_dirs * w))
     threads = threads or min(os.cpu_count() or 1, 8)
 
@@ -178,7 +203,8 @@ def signature_responses(
         d = np.broadcast_to(dirs[None], (m, n_dirs, 3)).reshape(-1, 3)
         esc = np.broadcast_to(esc_rows[None], (m, n_dirs, w)).reshape(-1, w)
         rad = occ.march(o, d, np.repeat(sub, n_dirs), esc, shader).reshape(m, n_dirs, w)
-        return s, np.einsum("ka,mkw->maw", ybasis, rad, optimize=True) * (4.0 * np.pi / n_dirs)
+        r = np.einsum("ka,mkw->maw", ybasis, rad, optimize=True) * (4.0 * np.pi / n_dirs)
+        return s, np.asarray(reduce(r), np.float32)
 
     with (
         ThreadPoolExecutor(max_workers=threads) as pool,
@@ -191,8 +217,12 @@ def signature_responses(
         ) as bar,
     ):
         for s, r in pool.map(work, range(0, len(ids), chunk)):
+            if out is None:
+                out = np.zeros((len(ids),) + r.shape[1:], np.float32)
             out[s : s + len(r)] = r
             bar.update(len(r))
+    if out is None:
+        out = np.asarray(reduce(np.zeros((0, 9, w))), np.float32)
     return out
 
 
@@ -216,6 +246,7 @@ def compute_signature(
     use_cache: bool = True,
     progress: bool = False,
     subset: np.ndarray | None = None,
+    grids: dict | None = None,
 ) -> tuple[np.ndarray, float, bool]:
     """Clustering features (N, 6 G) float64 of ``scene``'s instances, seconds, whether from
     the cache. ``occ``: the OcclusionScene, or a function that builds it (cache misses
@@ -239,8 +270,16 @@ def compute_signature(
                 path.unlink(missing_ok=True)
     if not isinstance(occ, OcclusionScene):
         occ = occ()  # a factory: the BVH is built only when the cache misses
-    resp = signature_responses(occ, scene, n_dirs, multi_point, subset=subset, progress=progress)
-    feat = signature_features(resp).astype(np.float32)
+    feat = signature_responses(
+        occ,
+        scene,
+        n_dirs,
+        multi_point,
+        subset=subset,
+        progress=progress,
+        grids=grids,
+        reduce=signature_features,
+    )
     seconds = time.perf_counter() - t0
     if use_cache and path is not None:
         atomic_save_npz(path, features=feat, hash=np.array(key), seconds=np.array(seconds))
