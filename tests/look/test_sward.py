@@ -160,3 +160,15 @@ def test_the_sward_is_off_without_the_cover_and_in_shadow_only_the_sky_gain(fram
     np.testing.assert_allclose(np.median(got), np.median(g), rtol=0.02)
     after = frame.render(baked, CAM, W, H, RS)  # switched back off: bit-identical again
     np.testing.assert_array_equal(after, plain)
+
+
+def test_horizon_plane_gains_are_the_tables_at_the_horizon():
+    from lumifolia.render.ground_cover_pass import _horizon_sward_gains
+
+    table = sward.load_table()
+    g_sun, g_sky = _horizon_sward_gains(1.0)  # sun at the zenith: no azimuth
+    assert g_sun == pytest.approx(table.sun[-1, 0, 0], rel=1e-6)
+    assert g_sky == pytest.approx(table.sky[0], rel=1e-6)
+    row = table.sun[sward.SUN_E.index(10.0), 0]
+    g10, _ = _horizon_sward_gains(np.sin(np.radians(10.0)))
+    assert row.min() < g10 < row.max()  # the azimuth mean of the horizon row
