@@ -39,7 +39,12 @@ from lumifolia.render.shader_units import (
     UNIT_SHADOW,
     UNIT_TRANSFER,
 )
-from lumifolia.render.shaderlib import build_program, set_uniform, set_uniform_bytes
+from lumifolia.render.shaderlib import (
+    GLSL_VERSION,
+    build_program,
+    set_uniform,
+    set_uniform_bytes,
+)
 
 GL_SAMPLE_ALPHA_TO_COVERAGE = 0x809E
 # Impostor shadow casters are pushed back along the sun by this many atlas texels: their
@@ -152,7 +157,15 @@ class Programs:
                 )
             if depth_only:
                 defines["DEPTH_ONLY"] = True
-            self._progs[key] = build_program(self.ctx, "forward.vert", "forward.frag", defines)
+            version = GLSL_VERSION
+            if variant == "impostor" and not depth_only:
+                # gl_SampleMask: the impostor's coverage as an unbiased sample count
+                # (impostor.glsl impostor_sample_mask); "enable": the vertex stage ignores it
+                version += "\n#extension GL_ARB_sample_shading : enable"
+                defines["IMP_SAMPLE_MASK"] = True
+            self._progs[key] = build_program(
+                self.ctx, "forward.vert", "forward.frag", defines, version
+            )
         return self._progs[key]
 
     def all(self) -> list[moderngl.Program]:
@@ -396,6 +409,7 @@ class ForwardPass:
         set_uniform(prog, "u_lod_colors", settings.lod_colors)
         set_uniform(prog, "u_phong_exponent", float(settings.phong_exponent))
         set_uniform(prog, "u_alpha_to_coverage", settings.msaa > 1)
+        set_uniform(prog, "u_imp_coverage", settings.msaa > 1)  # impostor.glsl: edges as level 0's
         set_uniform(prog, "u_color_tex", UNIT_COLOR)
         set_uniform(prog, "u_normal_tex", UNIT_NORMAL)
         set_uniform(prog, "u_transfer", UNIT_TRANSFER)

@@ -24,9 +24,10 @@ def atlas_mip_levels(
     renderer's coverage-preserving chain (:func:`lumifolia.render.mipmaps.mip_chain`,
     Castaño 2010) so the tile keeps level 0's alpha-tested coverage. The atlases hold
     values premultiplied by coverage (normal+depth and transmittance too), so every atlas
-    gets the same per-texel factor a_castaño / a_box: the shader's divisions by alpha
-    (normal, depth, albedo) return the same alpha-weighted averages as before, only the
-    alpha test sees more coverage.
+    gets the same per-texel factor a_castaño / a_box: the shader's divisions by the albedo's
+    alpha (normal, depth, albedo, transmittance) return the same alpha-weighted averages as
+    before, only the alpha test sees more coverage. The transmittance atlas's alpha alone
+    keeps the box chain's coverage: the pixel's covered fraction, for alpha to coverage.
 
     Tiles never mix: each tile has its own chain, and the chain stops before a tile would
     drop below ``min_tile`` texels or become odd (box texels then straddle no tile border;
@@ -61,7 +62,12 @@ def atlas_mip_levels(
         for (i, j), (plain, alphas) in tiles.items():
             box = plain[k]
             ratio = np.where(box[..., 3] > 1e-6, alphas[k] / np.maximum(box[..., 3], 1e-6), 0.0)
-            full[j * t : (j + 1) * t, i * t : (i + 1) * t] = np.clip(box * ratio[..., None], 0, 1)
+            kept = box * ratio[..., None]
+            # the transmittance's alpha keeps the plain box coverage (the texel's true covered
+            # fraction): the alpha to coverage of the colour pass reads it, the alpha test the
+            # albedo's (the shader divides the transmittance by the albedo's alpha)
+            kept[..., 11] = box[..., 11]
+            full[j * t : (j + 1) * t, i * t : (i + 1) * t] = np.clip(kept, 0, 1)
         for m in range(3):
             out[m].append(full[..., 4 * m : 4 * m + 4])
     return out

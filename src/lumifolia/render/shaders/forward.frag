@@ -92,6 +92,12 @@ void main() {
 #ifdef IMPOSTOR
     ImpostorHit hit;
     if (!impostor_hit(u_eye, hit)) discard;
+#ifdef IMP_SAMPLE_MASK
+    if (u_imp_coverage) {
+        gl_SampleMask[0] = impostor_sample_mask(hit.alpha);
+        if (gl_SampleMask[0] == 0) discard;
+    }
+#endif
 #ifdef DEPTH_ONLY
     // gl_FragDepth bypasses the polygon offset: push the caster back along the light's rays
     // by a few atlas texels instead (the baked depth is that coarse), or the crown shadows
@@ -251,7 +257,11 @@ void main() {
 #ifndef TERRAIN
     if (u_lod_colors) color = lod_tint(v_extra.w) * (0.3 + dot(color, vec3(0.2126, 0.7152, 0.0722)));
 #endif
+#ifdef IMPOSTOR
+    f_color = vec4(color, 1.0);  // its coverage is the sample mask
+#else
     f_color = vec4(color, u_alpha_test && u_alpha_to_coverage ? clamp(alpha, 0.0, 1.0) : 1.0);
+#endif
     f_level = uint(255.0 - v_extra.w + 0.5);
 #endif
 }

@@ -61,6 +61,7 @@ uniform sampler2D u_imp_normal;
 uniform sampler2D u_imp_transmit;
 uniform sampler2DArray u_imp_transfer;  // [side][kind][k] flattened, 4 per layer
 uniform float u_imp_cutoff;
+uniform bool u_imp_coverage;    // MSAA colour pass: alpha to coverage from the atlas coverage
 
 struct ImpostorHit {
     vec3 world;      // the baked surface point
@@ -69,7 +70,25 @@ struct ImpostorHit {
     vec3 transmit;
     vec2 uv[4];      // atlas uv of the 4 views and their weights (coverage-weighted)
     float w[4];
+    float alpha;     // the pixel's covered fraction (alpha to coverage); 1 without
 };
+
+// The covered fraction as a sample mask: round(alpha · N) samples, dithered per pixel
+// (interleaved gradient noise, as dither.glsl) so the count is unbiased, rotated per pixel so
+// overlapping crowns do not all take the same samples. Why not GL's alpha to coverage: its
+// mapping is the driver's, and llvmpipe's rounds up (the comb card's half-covered pixels
+// read 0.59 ρL through it, 0.575 at level 0).
+#ifdef IMP_SAMPLE_MASK
+int impostor_sample_mask(float alpha) {
+    int n = gl_NumSamples;
+    vec2 p = gl_FragCoord.xy;
+    float noise = fract(52.9829189 * fract(dot(p, vec2(0.06711056, 0.00583715))));
+    int k = clamp(int(floor(alpha * float(n) + noise)), 0, n);
+    int rot = int(fract(noise * 7.31 + 0.5 * p.y) * float(n)) % n;
+    int m = (1 << k) - 1;
+    return ((m << rot) | (m >> (n - rot))) & ((1 << n) - 1);
+}
+#endif
 
 // The coarsest mip level whose texels are no larger than this fragment's footprint on the
 // billboard (log2 rounded down; rounding to the nearest level let the far beech
@@ -94,6 +113,7 @@ bool impostor_hit(vec3 eye, out ImpostorHit hit) {
     vec3 nrm = vec3(0.0);
     float best_w = -1.0, best_depth = 0.0;
     float near_w = -1.0, near_a = 0.0;  // the view nearest the ray and its coverage
+    float near_box = 0.0;                // ... its plain box coverage (transmit atlas alpha)
     vec3 best_q = q, best_f = vec3(0.0, 1.0, 0.0);
     for (int k = 0; k < 4; ++k) {
         hit.uv[k] = vec2(0.0);
@@ -126,6 +146,7 @@ bool impostor_hit(vec3 eye, out ImpostorHit hit) {
             // coverage the mip chain preserves
             ivec2 texel = clamp(ivec2(uv * vec2(alpha_size)), ivec2(0), alpha_size - 1);
             near_a = texelFetch(u_imp_albedo, texel, alpha_level).a;
+            if (u_imp_coverage) near_box = texelFetch(u_imp_transmit, texel, alpha_level).a;
         }
         if (w * a.a > best_w) {
             best_w = w * a.a;
@@ -138,14 +159,28 @@ bool impostor_hit(vec3 eye, out ImpostorHit hit) {
     // up (each view projects its own depth), so a blended alpha thins a crown out (stand-in
     // tree, 16 views: impostor/level-0 pixels 0.83 blended, 0.88 nearest view); colour,
     // normal and transfer still blend.
-    if (near_a < u_imp_cutoff || alb.a <= 0.0) return false;
+    if (alb.a <= 0.0) return false;
+    if (u_imp_coverage) {
+        // Alpha to coverage with the texel's covered fraction (the box chain's, not the alpha
+        // test's rescaled one: that adds area, the comb card read 0.60 ρL for 0.50). Why: a far
+        // crown's texels are partly covered (sub-pixel leaves), and level 0 and the path
+        // tracer mix the background into those pixels, while a hard test made each impostor
+        // pixel all leaf or all background: over the pixels both call plant, the meadow's
+        // impostors read 0.42 of level 0 at MSAA 4 (1.00 at MSAA 1). Below an eighth a
+        // 4-sample pixel gets no sample: no shading.
+        hit.alpha = near_box;
+        if (hit.alpha < 0.125) return false;
+    } else {
+        if (near_a < u_imp_cutoff) return false;
+        hit.alpha = 1.0;
+    }
     float sw = hit.w[0] + hit.w[1] + hit.w[2] + hit.w[3];
     for (int k = 0; k < 4; ++k) hit.w[k] /= max(sw, 1e-6);
     vec3 obj = best_q + best_f * best_depth * u_imp_radius;
     hit.world = v_cw + v_rot * (obj * v_scale);
     hit.normal = normalize(v_rot * (nrm / max(alb.a, 1e-4)));
     hit.albedo = alb.rgb / alb.a;
-    hit.transmit = tr.rgb / max(tr.a, 1e-4);
+    hit.transmit = tr.rgb / max(alb.a, 1e-4);  // premultiplied as the albedo (tr.a: box)
     return true;
 }
 
