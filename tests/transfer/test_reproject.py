@@ -90,7 +90,7 @@ def test_mean_match_keeps_the_crown_mean_under_any_sky():
     t = _linear_transfer(m0, order=3, slope=(0.0, 0.0, 1.0))  # brighter at z = 3
     rng = np.random.default_rng(1)
     for match, want_equal in ((False, False), (True, True)):
-        out = transfer_for_level(m0, t, m1, match_mean=match)
+        out = transfer_for_level(m0, t, m1, match_mean=match, weights="area")
         for _ in range(3):
             res, sun = rng.normal(size=(9, 3)), np.abs(rng.normal(size=(9, 3)))
             e0 = crown_means(m0, irradiance_luminance(t, res, sun))[0]
@@ -105,7 +105,7 @@ def test_real_birch_level1_keeps_level0_crown_irradiance(real_birch, kloofendal)
     kw = dict(order=3, samples=256, bounces=1, use_cache=False, progress=False)
     t0 = run_transfer(real_birch, **kw).transfer
     m1 = simplify(real_birch, 1)
-    t1 = transfer_for_level(real_birch, t0, m1)
+    t1 = transfer_for_level(real_birch, t0, m1, weights="area")
     assert t1.shadowed.shape == (m1.n_vertices, 2, 9)
     e0, b0 = crown_means(real_birch, irradiance_luminance(t0, res, sun))
     e1, b1 = crown_means(m1, irradiance_luminance(t1, res, sun))
@@ -114,3 +114,39 @@ def test_real_birch_level1_keeps_level0_crown_irradiance(real_birch, kloofendal)
     g = transfer_for_level(real_birch, t0, m1, match_mean=False)
     eg = crown_means(m1, irradiance_luminance(g, res, sun))[0]
     assert 1.05 < eg / e0 < 1.3  # docs/prt.md: +12–15 % at order 5 / 1024 directions
+
+
+def _seen_means(m, e, w):
+    """Mean of e (V, 2) weighted by the seen weights w (V,) over the leaves, both sides."""
+    two = np.ones(e.shape[0], bool)
+    return float((w[two, None] * e[two]).sum() / (2 * w[two].sum()))
+
+
+def test_seen_match_keeps_what_a_viewer_sees_under_any_sky():
+    """Level 0: a lit top card over a dark card hidden under it (seen only from below the
+    horizon's 15°); level 1 keeps only the top card but its gather mixes in the dark one. The
+    area match lifts it to the whole crown's mean (too dark for what is seen, which is mostly
+    the top card); the seen match gives the seen mean of level 0 under random skies."""
+    from lumifolia.transfer.seen import bounding_sphere_of, seen_weights
+
+    top = quad((0, 1, 0), 1.0, "+y", leaf(), grid=2)
+    low = quad((0, 0.9, 0), 1.0, "+y", leaf(), grid=2)
+    m0 = model([top, low])
+    m1 = model([quad((0, 0.95, 0), 1.0, "+y", leaf(), grid=1)])
+    t = _linear_transfer(m0, order=3, slope=(0.0, 8.0, 0.0))  # y = 1: 9, y = 0.9: 8.2
+    c, r = bounding_sphere_of(m0)
+    w0 = seen_weights(m0, c, r).sum(1)
+    w1 = seen_weights(m1, c, r).sum(1)
+    assert w0[: top.n_vertices].sum() > 3 * w0[top.n_vertices :].sum()  # the top card is seen
+    rng = np.random.default_rng(3)
+    seen = transfer_for_level(m0, t, m1)
+    area = transfer_for_level(m0, t, m1, weights="area")
+    for _ in range(3):
+        res, sun = rng.normal(size=(9, 3)), np.abs(rng.normal(size=(9, 3)))
+        e0 = _seen_means(m0, irradiance_luminance(t, res, sun), w0)
+        e1 = _seen_means(m1, irradiance_luminance(seen, res, sun), w1)
+        ea = _seen_means(m1, irradiance_luminance(area, res, sun), w1)
+        assert np.isclose(e1, e0, rtol=1e-5), (e1, e0)
+        assert not np.isclose(ea, e0, rtol=1e-3)
+    with pytest.raises(LumifoliaError, match="weights"):
+        transfer_for_level(m0, t, m1, weights="pixels")

@@ -1,4 +1,4 @@
-"""Transfer for a simplified level of detail, taken from level 0's transfer (no ray casting).
+"""Transfer for a simplified level of detail, taken from level 0's transfer (no new trace).
 
 Each vertex of the simplified mesh (level 1) averages the transfer of its k nearest level-0
 vertices of the same kind (two-sided leaf vertices from leaves, one-sided bark from bark),
@@ -12,8 +12,13 @@ A vertex that level 1 kept in place (a level-0 vertex within 10⁻⁶ of the dia
 within 2.6°) takes that vertex's transfer unchanged.
 
 Then (``match_mean=True``, the default) each kind's vectors are shifted by one constant vector
-so that their area-weighted mean equals level 0's, per side: the crown's mean irradiance then
-equals level 0's under every sky (the transfer is linear in L). Why: simplifiers keep some
+so that their mean over what a viewer sees equals level 0's, per side (``weights="seen"``: each
+vertex weighted by the alpha-tested rays from 32 views around the plant that first meet it,
+transfer.seen; ``"area"``: by its area, the whole crown's mean): the seen crown's mean
+irradiance then equals level 0's under every sky (the transfer is linear in L). Why seen, not
+area: a coarser level shows other parts of the crown than level 0 — in ``lod check`` under
+noon_grass, level 1's sky term read 0.76 (Tree_3) of level 0's with the area match, 0.995 with
+the seen match (Birch_1 1.000, shrub 1.006). Why a match at all: simplifiers keep some
 cards and drop others, and which they keep is not neutral — on the Quaternius trees the kept
 leaf vertices are 12–15 % brighter than the crown's average, so the gathered transfer alone
 draws level 1 brighter than level 0 (measured, docs/prt.md). An attempt to scatter each level-0
@@ -108,12 +113,30 @@ def _match_mean(t1: np.ndarray, area1: np.ndarray, t0: np.ndarray, area0: np.nda
     t1[k1] += (m0 - m1).astype(t1.dtype)
 
 
+def _match_seen(t1: np.ndarray, w1: np.ndarray, t0: np.ndarray, w0: np.ndarray, k0, k1) -> bool:
+    """Shift t1's rows of one kind so that their mean weighted by how much of each vertex is
+    seen (transfer.seen, both sides together: a seen leaf shows one side's reflection and the
+    other's translucency) equals t0's, per side (in place); False (nothing done) where either
+    level shows less than one ray's worth of that kind.
+
+    Per-side weights (each side by the rays meeting it) were tried: Tree_3's level-1 sky term
+    in lod check went 0.76 → 1.09, not 1.00 — they leave the translucent side unmatched."""
+    s0, s1 = w0[k0].sum(), w1[k1].sum()
+    if not (k0.any() and k1.any()) or s0 < 1.0 or s1 < 1.0:
+        return False
+    m0 = np.tensordot(w0[k0], np.asarray(t0[k0], np.float64), 1) / s0
+    m1 = np.tensordot(w1[k1], np.asarray(t1[k1], np.float64), 1) / s1
+    t1[k1] += (m0 - m1).astype(t1.dtype)
+    return True
+
+
 def transfer_for_level(
     level0_model: PlantModel,
     level0_transfer: Transfer,
     level_model: PlantModel,
     *,
     match_mean: bool = True,
+    weights: str = "seen",
 ) -> Transfer:
     """Transfer for ``level_model``'s vertices (all parts, part order) from level 0's.
 
@@ -137,13 +160,25 @@ def transfer_for_level(
     idx, wts, flip = neighbour_weights(sp, sn, st, dp, dn, dt)
     shadowed = _gather(np.asarray(t0.shadowed, np.float32), idx, wts, flip)
     inter = _gather(np.asarray(t0.interreflected, np.float32), idx, wts, flip)
+    if weights not in ("seen", "area"):
+        raise LumifoliaError(
+            f"transfer_for_level: weights must be 'seen' or 'area', not {weights!r}"
+        )
     if match_mean:
         from lumifolia.transfer.measure import vertex_areas
 
         a0, a1 = vertex_areas(level0_model), vertex_areas(level_model)
+        seen = None
+        if weights == "seen":
+            from lumifolia.transfer.seen import bounding_sphere_of, seen_weights
+
+            c, r = bounding_sphere_of(level0_model)
+            seen = (seen_weights(level0_model, c, r).sum(1), seen_weights(level_model, c, r).sum(1))
         for kind in (False, True):
             for arr, src in ((shadowed, t0.shadowed), (inter, t0.interreflected)):
-                _match_mean(arr, a1, src, a0, st == kind, dt == kind)
+                k0, k1 = st == kind, dt == kind
+                if seen is None or not _match_seen(arr, seen[1], src, seen[0], k0, k1):
+                    _match_mean(arr, a1, src, a0, k0, k1)
     shadowed[~dt, 1] = 0.0
     inter[~dt, 1] = 0.0
     settings = dict(t0.settings)
@@ -151,6 +186,7 @@ def transfer_for_level(
         "vertices": int(level0_model.n_vertices),
         "k": NEIGHBOURS,
         "match_mean": bool(match_mean),
+        "weights": weights,
     }
     return Transfer(
         order=t0.order,
