@@ -94,30 +94,37 @@ int impostor_sample_mask(float alpha) {
 // billboard (log2 rounded down; rounding to the nearest level let the far beech
 // cover 4.6 % more than the near one, rounding down 1.1 %), clamped to the levels the atlas has (lumifolia.render.impostor_textures.atlas_mip_levels: halve while the
 // tile stays even and ≥ 8 texels). Derivatives of a varying, taken in uniform control flow.
-int impostor_alpha_level(vec3 q) {
+// ``lod``: the same footprint unrounded, for the blend's trilinear taps (textureLod): they
+// come after the alpha test's early return, where implicit derivatives are undefined
+// (llvmpipe took them from the quad's returned lanes: the shrub impostors 16 % dark).
+int impostor_alpha_level(vec3 q, out float lod) {
     int tile = textureSize(u_imp_albedo, 0).x / u_grid;
     float per_px = max(length(dFdx(q)), length(dFdy(q))) * float(tile) / (2.0 * u_imp_radius);
     int top = 0;
     while ((tile >> top) % 2 == 0 && (tile >> (top + 1)) >= 8) ++top;
-    return clamp(int(floor(log2(max(per_px, 1e-6)))), 0, top);
+    lod = log2(max(per_px, 1e-6));
+    return clamp(int(floor(lod)), 0, top);
 }
 
 // false: no surface (discard)
 bool impostor_hit(vec3 eye, out ImpostorHit hit) {
     vec3 q = transpose(v_rot) * (v_world - v_cw) / v_scale;         // object frame, from centre
-    int alpha_level = impostor_alpha_level(q);
+    float lod;
+    int alpha_level = impostor_alpha_level(q, lod);
     ivec2 alpha_size = textureSize(u_imp_albedo, alpha_level);
     vec3 ray = u_ortho == 1 ? -u_view_dir : normalize(v_world - eye);
     vec3 d = transpose(v_rot) * ray;
-    vec4 alb = vec4(0.0), tr = vec4(0.0);
-    vec3 nrm = vec3(0.0);
-    float best_w = -1.0, best_depth = 0.0;
-    float near_w = -1.0, near_a = 0.0;  // the view nearest the ray and its coverage
-    float near_box = 0.0;                // ... its plain box coverage (transmit atlas alpha)
-    vec3 best_q = q, best_f = vec3(0.0, 1.0, 0.0);
+    // First the geometry of the 4 views (no texture reads), then the alpha test on the view
+    // nearest the ray, and only a fragment that passes reads the 12 blend taps: most of a
+    // sparse crown's billboard is empty, and llvmpipe is bound by the fragments' texture reads.
+    vec2 uvs[4];
+    vec3 qps[4];
+    float ws[4];
+    int near = -1;
     for (int k = 0; k < 4; ++k) {
-        hit.uv[k] = vec2(0.0);
-        hit.w[k] = 0.0;
+        ws[k] = 0.0;
+        uvs[k] = vec2(0.0);
+        qps[k] = q;
         ivec2 ij = v_cell + ivec2(k & 1, k >> 1);
         float w = ((k & 1) == 1 ? v_w.x : 1.0 - v_w.x) * ((k >> 1) == 1 ? v_w.y : 1.0 - v_w.y);
         if (w <= 1e-4) continue;
@@ -129,37 +136,21 @@ bool impostor_hit(vec3 eye, out ImpostorHit hit) {
         vec2 st = vec2(dot(qp, u_frame_right[idx]), dot(qp, u_frame_up[idx]))
             / (2.0 * u_imp_radius) + 0.5;
         if (any(lessThan(st, vec2(0.0))) || any(greaterThan(st, vec2(1.0)))) continue;
-        vec2 uv = (vec2(ij) + st) / float(u_grid);
-        vec4 a = texture(u_imp_albedo, uv);
-        vec4 n = texture(u_imp_normal, uv);
-        alb += w * a;
-        nrm += w * a.a * (n.rgb / max(a.a, 1e-3) * 2.0 - 1.0);
-        tr += w * texture(u_imp_transmit, uv);
-        hit.uv[k] = uv;
-        hit.w[k] = w * a.a;
-        if (w > near_w) {
-            near_w = w;
-            // the alpha test takes the nearest texel of the level that matches the footprint:
-            // a bilinear tap of a sparse crown (isolated texels just above the cutoff) falls
-            // under it more often than the texel itself does, so the tested area shrank
-            // (shrub impostor 0.89 of level 0's pixels); texel by texel it keeps the
-            // coverage the mip chain preserves
-            ivec2 texel = clamp(ivec2(uv * vec2(alpha_size)), ivec2(0), alpha_size - 1);
-            near_a = texelFetch(u_imp_albedo, texel, alpha_level).a;
-            if (u_imp_coverage) near_box = texelFetch(u_imp_transmit, texel, alpha_level).a;
-        }
-        if (w * a.a > best_w) {
-            best_w = w * a.a;
-            best_depth = n.a / max(a.a, 1e-3) * 2.0 - 1.0;
-            best_q = qp;
-            best_f = f;
-        }
+        ws[k] = w;
+        uvs[k] = (vec2(ij) + st) / float(u_grid);
+        qps[k] = qp;
+        if (near < 0 || w > ws[near]) near = k;
     }
+    if (near < 0) return false;
     // The alpha test reads the view nearest the ray alone: the 4 views' leaves do not line
     // up (each view projects its own depth), so a blended alpha thins a crown out (stand-in
     // tree, 16 views: impostor/level-0 pixels 0.83 blended, 0.88 nearest view); colour,
-    // normal and transfer still blend.
-    if (alb.a <= 0.0) return false;
+    // normal and transfer still blend. It takes the nearest texel of the level that matches
+    // the footprint: a bilinear tap of a sparse crown (isolated texels just above the cutoff)
+    // falls under it more often than the texel itself does, so the tested area shrank (shrub
+    // impostor 0.89 of level 0's pixels); texel by texel it keeps the coverage the mip chain
+    // preserves.
+    ivec2 texel = clamp(ivec2(uvs[near] * vec2(alpha_size)), ivec2(0), alpha_size - 1);
     if (u_imp_coverage) {
         // Alpha to coverage with the texel's covered fraction (the box chain's, not the alpha
         // test's rescaled one: that adds area, the comb card read 0.60 ρL for 0.50). Why: a far
@@ -168,12 +159,36 @@ bool impostor_hit(vec3 eye, out ImpostorHit hit) {
         // pixel all leaf or all background: over the pixels both call plant, the meadow's
         // impostors read 0.42 of level 0 at MSAA 4 (1.00 at MSAA 1). Below an eighth a
         // 4-sample pixel gets no sample: no shading.
-        hit.alpha = near_box;
+        hit.alpha = texelFetch(u_imp_transmit, texel, alpha_level).a;
         if (hit.alpha < 0.125) return false;
     } else {
-        if (near_a < u_imp_cutoff) return false;
+        if (texelFetch(u_imp_albedo, texel, alpha_level).a < u_imp_cutoff) return false;
         hit.alpha = 1.0;
     }
+    vec4 alb = vec4(0.0), tr = vec4(0.0);
+    vec3 nrm = vec3(0.0);
+    float best_w = -1.0, best_depth = 0.0;
+    vec3 best_q = q, best_f = vec3(0.0, 1.0, 0.0);
+    for (int k = 0; k < 4; ++k) {
+        hit.uv[k] = uvs[k];
+        hit.w[k] = 0.0;
+        float w = ws[k];
+        if (w <= 0.0) continue;
+        vec4 a = textureLod(u_imp_albedo, uvs[k], lod);
+        vec4 n = textureLod(u_imp_normal, uvs[k], lod);
+        alb += w * a;
+        nrm += w * a.a * (n.rgb / max(a.a, 1e-3) * 2.0 - 1.0);
+        tr += w * textureLod(u_imp_transmit, uvs[k], lod);
+        hit.w[k] = w * a.a;
+        if (w * a.a > best_w) {
+            best_w = w * a.a;
+            best_depth = n.a / max(a.a, 1e-3) * 2.0 - 1.0;
+            best_q = qps[k];
+            ivec2 ij = v_cell + ivec2(k & 1, k >> 1);
+            best_f = u_frame_dir[ij.y * u_grid + ij.x];
+        }
+    }
+    if (alb.a <= 0.0) return false;
     float sw = hit.w[0] + hit.w[1] + hit.w[2] + hit.w[3];
     for (int k = 0; k < 4; ++k) hit.w[k] /= max(sw, 1e-6);
     vec3 obj = best_q + best_f * best_depth * u_imp_radius;
@@ -193,7 +208,7 @@ void impostor_irradiance(ImpostorHit hit, int instance, out vec3 e0, out vec3 e1
     for (int k = 1; k < 4; ++k) if (hit.w[k] > hit.w[kb]) kb = k;
     vec4 t[IMP_LAYERS];
     for (int layer = 0; layer < IMP_LAYERS; ++layer)
-        t[layer] = texture(u_imp_transfer, vec3(hit.uv[kb], float(layer)));
+        t[layer] = textureLod(u_imp_transfer, vec3(hit.uv[kb], float(layer)), 0.0);  // no mips
     e0 = vec3(0.0);
     e1 = vec3(0.0);
     ivec2 eb = flat_coord(u_env, instance * 2 * ENV_N);
