@@ -29,7 +29,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -89,6 +91,7 @@ def _through_clusters(exact: np.ndarray, cl, rd) -> np.ndarray:
 def main(argv: list[str] | None = None) -> int:
     from lumifolia.envlight.prepare import (
         DEFAULT_THRESHOLD,
+        RELIGHT_THRESHOLD,
         build_relight,
         prepare_scene_lighting,
         scene_proxies,
@@ -128,7 +131,10 @@ def main(argv: list[str] | None = None) -> int:
     t = time.perf_counter()
     shared: dict = {}
     relightable = a.clustering == "signature"
-    th = DEFAULT_THRESHOLD if a.threshold is None else a.threshold
+    if a.threshold is not None:
+        th = a.threshold
+    else:  # the bake's own choice: sky-tuned or relightable
+        th = RELIGHT_THRESHOLD if relightable else DEFAULT_THRESHOLD
     base = prepare_scene_lighting(
         scene,
         a.order,
@@ -140,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     t_light = time.perf_counter() - t
     t = time.perf_counter()
-    rd, rcached, _, _ = build_relight(
+    rd, rcached, _, _ = build_relight(  # the sun grids: shared with the signature
         scene,
         scene_proxies(scene),
         base.clustering,
@@ -153,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         progress=True,
         occ=shared.get("occ"),
         members=a.members,
+        grids=shared,
     )
     t_op = time.perf_counter() - t
     res = {
@@ -178,10 +185,14 @@ def main(argv: list[str] | None = None) -> int:
         t_relight = time.perf_counter() - t
         s2 = replace(scene, sky=sky)
         t = time.perf_counter()
-        # from scratch (also the signature, which a re-bake would find cached)
-        fresh = prepare_scene_lighting(
-            s2, a.order, th, progress=False, use_cache=False, relightable=relightable
-        )
+        # cold local environments; the signature (geometry only) as a re-bake finds it:
+        # cached, copied into an empty cache folder
+        with tempfile.TemporaryDirectory() as tmp:
+            for f in cache.glob("signature-*.npz"):
+                shutil.copy(f, tmp)
+            fresh = prepare_scene_lighting(
+                s2, a.order, th, progress=False, cache_dir=Path(tmp), relightable=relightable
+            )
         t_fresh = time.perf_counter() - t
         row = {
             "sky": name,
