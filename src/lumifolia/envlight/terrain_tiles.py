@@ -41,8 +41,10 @@ TILE_SIZE = 200.0  # metres, as the lighting's tiles
 # (100 m tiles; vertices' irradiance under a uniform sky, relative; docs/scaling.md,
 # benchmarks/bench_scaling.py terrain-halo): mean / p99 / max 19 / 150 / 380 % with no halo,
 # 1.1 / 6.0 / 14 % at 25 m, 0.15 / 1.1 / 4.0 % at 50 m, 0.011 / 0.23 / 1.3 % at 100 m. Missing
-# crowns only let sky in (brighter, never darker). 50 m, the lighting's halo: below the 64
-# directions' own error, at 2.25× the tile's plants in its occlusion scene (100 m: 4×).
+# crowns only let sky in (brighter, never darker). 50 m, the lighting's halo: a tenth of the 64
+# directions' own error (64 vs 256: mean 2.9 %, p99 13 %), at 2.25× the tile's plants in its
+# occlusion scene (100 m: 4×). meadow_100k (200 m tiles): 1.2 / 32 / 46 % with no halo,
+# 0.094 / 0.80 / 1.1 % at 50 m, 0.024 / 0.31 / 0.93 % at 100 m.
 HALO = 50.0
 CHUNK = 8192  # rays are traced in chunks of this many samples (as terrain_transfer_with)
 
