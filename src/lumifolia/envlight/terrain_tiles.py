@@ -38,7 +38,7 @@ from lumifolia.scene.types import Scene
 VERSION = "terrain-tiles-1"
 TILE_SIZE = 200.0  # metres, as the lighting's tiles
 # metres of plants around a tile. Measured against the untiled transfer on the default meadow
-# (100 m tiles; vertices' irradiance under a uniform sky, relative; docs/scaling.md,
+# (100 m tiles; vertices' irradiance under a uniform sky, relative; docs/bake.md,
 # benchmarks/bench_scaling.py terrain-halo): mean / p99 / max 19 / 150 / 380 % with no halo,
 # 1.1 / 6.0 / 14 % at 25 m, 0.15 / 1.1 / 4.0 % at 50 m, 0.011 / 0.23 / 1.3 % at 100 m. Missing
 # crowns only let sky in (brighter, never darker). 50 m, the lighting's halo: a tenth of the 64
