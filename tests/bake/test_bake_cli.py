@@ -40,6 +40,10 @@ def test_bake_cli_json_on_the_shipped_grove(capsys, tmp_path):
     assert (first["engine"], first["workers"], first["tasks"]) == ("local", 1, 4)
     assert first["resumed_tasks"] == 0 and second["resumed_tasks"] == second["tasks"] == 4
     assert 50 < first["peak_rss_mb"] < 16384
+    # --crown-volume: the rest from the cache, one volume task per species on top
+    rc, third, _ = _run(capsys, *args, "--crown-volume")
+    assert rc == 0 and third["parts"]["volume"] == "0/2 from cache"
+    assert (third["tasks"], third["resumed_tasks"]) == (6, 4) and third["seconds"]["volume"] > 0
 
 
 def test_bake_cli_missing_scene_is_one_line_exit_2(capsys, tmp_path):
