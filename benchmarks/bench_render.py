@@ -1,7 +1,8 @@
 """One renderer vs the old LOD renderer, side by side in one run (measured, never asserted).
 
     python benchmarks/bench_render.py --old-src /tmp/lumifolia_old/src \
-        [--scenes meadow,meadow_100k] [--width 640 --height 488] [--frames 4]
+        [--scenes meadow,meadow_100k] [--width 640 --height 488] [--frames 4] \
+        [--before-src /tmp/<worktree of an earlier commit>/src]
 
 For each scene: the new FrameRenderer (mode full and mode baseline) and the LodRenderer of
 the code before the merge (``git worktree add /tmp/lumifolia_old 8d2e761``), each in its own
@@ -57,7 +58,9 @@ def _time(draw, ctx, cams) -> list[float]:
     return ms
 
 
-def worker(kind: str, scene_name: str, width: int, height: int, frames: int, mode: str) -> dict:
+def worker(
+    kind: str, scene_name: str, width: int, height: int, frames: int, mode: str, msaa: int = 1
+) -> dict:
     from lumifolia.viewer.scenes import load_view_scene
 
     t = time.perf_counter()
@@ -84,7 +87,7 @@ def worker(kind: str, scene_name: str, width: int, height: int, frames: int, mod
         baked = bake(scene, BakeSettings(local_env=False, terrain_prt=False), ctx=ctx)
         fr = FrameRenderer(ctx)
         # 2 × 1024² cascade atlas: the old LodRenderer's one 2048² map has as many texels
-        settings = RenderSettings(mode=mode, msaa=1, shadow_map_size=1024)
+        settings = RenderSettings(mode=mode, msaa=msaa, shadow_map_size=1024)
         fr.prepare(baked)
         prep = time.perf_counter() - t
         cam0 = next(iter(scene.cameras.values()))
@@ -104,31 +107,44 @@ def worker(kind: str, scene_name: str, width: int, height: int, frames: int, mod
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--old-src", default="/tmp/lumifolia_old/src")
+    ap.add_argument(
+        "--before-src",
+        help="also the new renderer of another checkout (full mode), e.g. a worktree of the "
+        "commit before a change: row before_full, ratio after_over_before",
+    )
     ap.add_argument("--scenes", default="meadow,meadow_100k")
     ap.add_argument("--width", type=int, default=640)
     ap.add_argument("--height", type=int, default=488)
     ap.add_argument("--frames", type=int, default=4)
+    ap.add_argument("--msaa", type=int, default=1, help="new renderer's MSAA (the old has none)")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--scene", help=argparse.SUPPRESS)
     ap.add_argument("--mode", default="full", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.worker:
-        print(json.dumps(worker(a.worker, a.scene, a.width, a.height, a.frames, a.mode)))
+        print(json.dumps(worker(a.worker, a.scene, a.width, a.height, a.frames, a.mode, a.msaa)))
         return
-    result: dict = {"width": a.width, "height": a.height, "frames": a.frames, "scenes": {}}
+    result: dict = {"width": a.width, "height": a.height, "frames": a.frames, "msaa": a.msaa}
+    result["scenes"] = {}
     result["loadavg_start"] = open("/proc/loadavg").read().split()[:3]
     for scene in a.scenes.split(","):
         row = {}
-        for label, kind, mode in (
+        runs = [
             ("new_full", "new", "full"),
             ("new_baseline", "new", "baseline"),
             ("old_lod", "old", "full"),
-        ):
+        ]
+        if a.before_src:
+            runs.append(("before_full", "new", "full"))
+        for label, kind, mode in runs:
             env = dict(os.environ)
             if kind == "old":
                 env["PYTHONPATH"] = a.old_src
+            elif label == "before_full":
+                env["PYTHONPATH"] = a.before_src
             cmd = [sys.executable, __file__, "--worker", kind, "--scene", scene, "--mode", mode]
             cmd += ["--width", str(a.width), "--height", str(a.height), "--frames", str(a.frames)]
+            cmd += ["--msaa", str(a.msaa)]
             print(f"bench_render: {scene} {label}", file=sys.stderr)
             p = subprocess.run(cmd, env=env, capture_output=True, text=True)
             if p.returncode != 0:
@@ -146,6 +162,10 @@ def main() -> None:
             )
             row["full_over_baseline"] = (
                 row["new_full"]["median_ms"] / row["new_baseline"]["median_ms"]
+            )
+        if "median_ms" in row.get("before_full", {}) and "median_ms" in row.get("new_full", {}):
+            row["after_over_before_cpu"] = (
+                row["new_full"]["median_cpu_ms"] / row["before_full"]["median_cpu_ms"]
             )
         result["scenes"][scene] = row
     result["loadavg_end"] = open("/proc/loadavg").read().split()[:3]
