@@ -25,6 +25,7 @@ OBJECT_STORE_BYTES = 512 * 2**20
 # caches: gc.collect() does not return it), so a long bake's workers would grow without
 # bound. A new worker costs a few seconds of imports against ~8 CPU s a tile task.
 MAX_CALLS = 10
+WINDOW_PER_CPU = 4  # tasks submitted ahead per cluster CPU
 CANCEL_SETTLE_S = 30.0  # seconds an interrupted bake waits for its cancelled tasks to end
 
 
@@ -83,9 +84,24 @@ class RayRunner:
         self, tasks: list[Task], on_done: Callable[[Outcome], None] | None = None
     ) -> dict[str, Outcome]:
         ray = self._ray
-        pending = {self._remote.remote(t.key, t.fn, *t.args): t.key for t in tasks}
+        # Submitted in a window, not all at once: Ray copies a task's arguments into the
+        # object store when it is submitted, so submitting every tile at once held all tiles'
+        # member transforms twice in the driver (~144 B an instance per tiled part,
+        # docs/scaling.md). A window of a few tasks per CPU keeps every worker busy.
+        window = max(WINDOW_PER_CPU * self.workers, 2)
+        pending: dict = {}
+        nxt = 0
+
+        def submit() -> None:
+            nonlocal nxt
+            while nxt < len(tasks) and len(pending) < window:
+                t = tasks[nxt]
+                pending[self._remote.remote(t.key, t.fn, *t.args)] = t.key
+                nxt += 1
+
         out: dict[str, Outcome] = {}
         try:
+            submit()
             while pending:
                 done, _ = ray.wait(list(pending), num_returns=1)
                 for ref in done:
@@ -99,6 +115,7 @@ class RayRunner:
                     out[key] = o
                     if on_done is not None:
                         on_done(o)
+                submit()
         except BaseException:
             # interrupted or a task failed: stop the rest (what finished is in the cache)
             for ref in pending:
