@@ -6,7 +6,9 @@ default meadow's frame, side by side in one run (measured, never asserted).
 
 One process, one FrameRenderer, one baked scene (the CLI's draft bake: cached after the
 first run), the scene's first camera. Cases (each: the CLI's still settings, ground detail
-and skirt on): ``base`` (no aerial, no ground cover), ``aerial``, ``cover``, ``both``. One
+and skirt on): ``base`` (no aerial, no ground cover), ``aerial``, ``cover``, ``both``,
+``both_forward_program`` (the cover through the forward pass's mesh program instead of its own
+per-vertex one), ``both_one_ring_16m`` (the previous session's cover, mesh program). One
 warm-up frame per case, then the cases interleaved frame by frame (so the machine's load
 drifts into every case alike), each frame timed to the read-back (ctx.finish included).
 Median ms per case, ratios to ``base``, the cover's triangles and patches, the load
@@ -58,8 +60,9 @@ def main(argv=None) -> dict:
         "cover": base.with_(ground_cover=True),
         "both": base.with_(aerial=True, ground_cover=True),
     }
-    # the cover's level of detail side by side: the scene's (or the defaults) against the
-    # previous session's single ring (radius 16 m, 240 blades/m², dissolve from 9 m)
+    # the cover side by side: the scene's (or the defaults) through its own per-vertex program,
+    # the same through the forward pass's mesh program, and the previous session's cover (one
+    # ring: 16 m, 240 blades/m², dissolve from 9 m, mesh program)
     from lumifolia.ground.cover import CoverSettings
     from lumifolia.render.ground_cover import cover_settings
 
@@ -68,10 +71,12 @@ def main(argv=None) -> dict:
         "both_one_ring_16m": CoverSettings(radius=16.0, fade_start=9.0, rings=((1.0, 1.0),)),
     }
     cases["both_one_ring_16m"] = cases["both"]
+    cases["both_forward_program"] = cases["both"]  # the cover through forward.frag's mesh program
     times: dict[str, list[float]] = {k: [] for k in cases}
 
     def render(name, rs):
         fr.ground.cover_override = covers.get(name, covers["both"])
+        fr.ground.cover_per_vertex = name not in ("both_forward_program", "both_one_ring_16m")
         fr.render(baked, cam, args.width, args.height, rs)
 
     info: dict[str, dict] = {}

@@ -294,3 +294,45 @@ def test_ring_patches_are_nested_and_keep_the_blades_cover():
             assert a == pytest.approx(base, rel=0.15)  # fewer blades, as much cover
         else:
             assert a > 1.2 * base  # nearer: more blades, more cover
+
+
+# --- the cover's own program (cover.vert / cover.frag: the light per vertex) -----------------
+
+
+@pytest.mark.parametrize("elevation", [8.0, 40.0])
+def test_per_vertex_program_lights_the_cover_as_the_forward_program(frame, meadow, elevation):
+    """Same leaf light (Schlick, translucency, shadows, PRT): the cover's mean radiance through
+    its own per-vertex program within 5 % of the forward pass's per-fragment one; its
+    self-shadowing darkens a low sun's cover more than a high one's."""
+    baked, cs = meadow
+    e = np.radians(elevation)
+    sun = replace(
+        baked.scene.sky.sun, direction=np.array([0.6 * np.cos(e), np.sin(e), -0.8 * np.cos(e)])
+    )
+    b = replace(baked, scene=replace(baked.scene, sky=replace(baked.scene.sky, sun=sun)))
+    cam = Camera(
+        "c", eye=np.array([0.0, 1.6, 0.0]), target=np.array([0.0, 0.2, -10.0]), fov_y_deg=50
+    )
+    rs = RenderSettings(msaa=1, shadow_map_size=512, lod=None, ground_cover=True, sky=False)
+    means = {}
+    for name, per_vertex, shadow in (
+        ("fwd", False, False),
+        ("pv", True, False),
+        ("ss", True, True),
+    ):
+        frame.ground.cover_per_vertex = per_vertex
+        frame.render(b, cam, W, H, rs)
+        c = frame.ground.cover
+        c.self_shadow = shadow
+        img = frame.render(b, cam, W, H, rs)
+        assert c.per_vertex == per_vertex
+        cover = frame.level_image() == COVER_LEVEL
+        assert cover.mean() > 0.2
+        means[name] = (img[cover] @ LUM).mean()
+    frame.ground.cover_per_vertex, c.self_shadow = True, True
+    print(elevation, means)
+    assert means["pv"] == pytest.approx(means["fwd"], rel=0.05)
+    drop = means["ss"] / means["pv"]
+    assert 0.5 < drop < 0.98
+    if elevation < 10.0:
+        assert drop < 0.85  # a low sun reaches few blades' lower halves

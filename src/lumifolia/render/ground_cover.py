@@ -124,6 +124,21 @@ class GroundCoverGPU:
         self.weights = terrain_weights(t)
         self.grad = np.gradient(t.heights.astype(np.float64), t.spacing)  # (d/dz, d/dx)
         self.last: CoverPlacement | None = None
+        # the cover's own program (cover.vert/.frag: the leaf light per vertex + the sward's
+        # self-shadowing) in full mode; False = the forward pass's mesh program (as before)
+        self.per_vertex = True
+        self.self_shadow = True
+        self._program: moderngl.Program | None = None
+
+    def program(self) -> moderngl.Program:
+        if self._program is None:
+            from lumifolia.render.shaderlib import build_program
+
+            n2 = COVER_ORDER * COVER_ORDER
+            self._program = build_program(
+                self.ctx, "cover.vert", "cover.frag", {"SH_N": n2, "ENV_N": n2}
+            )
+        return self._program
 
     def _grid_index(self, x, z):
         t = self.terrain
@@ -176,14 +191,21 @@ class GroundCoverGPU:
         setup,
         white: moderngl.Texture,
         prt: bool = True,
+        full: bool = True,
     ) -> int:
-        """Place and draw this frame's patches (the HDR target bound, depth test on)."""
+        """Place and draw this frame's patches (the HDR target bound, depth test on);
+        ``full``: the full light model (the cover's own per-vertex program), else the
+        forward pass's mesh program (the baseline mode)."""
         ctx = self.ctx
         p = self.place(lights.eye, lights.view_proj)
         if p.matrices.shape[0] == 0:
             return 0
-        prog = programs.get(COVER_ORDER, "mesh", False, COVER_ORDER)
+        if full and self.per_vertex:
+            prog = self.program()
+        else:
+            prog = programs.get(COVER_ORDER, "mesh", False, COVER_ORDER)
         setup(prog)
+        set_uniform(prog, "u_cover_self_shadow", self.self_shadow)
         # no crown volume on the patches: its stand-in samplers bound on their own units
         forward_pass._volume(prog, gpu, None, False)
         self.env.use(UNIT_ENV)
@@ -222,6 +244,9 @@ class GroundCoverGPU:
         return tris
 
     def release(self) -> None:
+        if self._program is not None:
+            self._program.release()
+            self._program = None
         for m in self.models:
             m.release()
         for s in self.streams:
@@ -262,9 +287,10 @@ def _fill_empty(values: np.ndarray, weight: np.ndarray, axis: int) -> np.ndarray
 
 def measure_sward(ctx, width: int = 240, height: int = 180, progress: bool = True):
     """Measure the cover's mean blade radiance over a Lambertian plane's, per pixel binned by
-    (sun elevation, view elevation, azimuth between them), through this renderer: a flat grass
-    plane under a sun alone (a black sky) and under a constant sky alone, the cover on within
-    30 m (no dissolve), three eye heights. Returns a ``lumifolia.ground.sward.SwardTable``.
+    (sun elevation, view elevation, azimuth between them), through this renderer (the cover's
+    own program, its self-shadowing on): a flat grass plane under a sun alone (a black sky) and
+    under a constant sky alone, the default cover's outermost ring (the one that dissolves)
+    within 30 m (no dissolve), three eye heights. Returns a ``lumifolia.ground.sward.SwardTable``.
 
     The plane's radiance is the frame's mean over ground pixels with the cover off (flat, open,
     no shadows: uniform up to the detail texture, whose mean is the class mean)."""
@@ -283,7 +309,9 @@ def measure_sward(ctx, width: int = 240, height: int = 180, progress: bool = Tru
     from lumifolia.sky.types import Sun
 
     lum = np.array([0.2126, 0.7152, 0.0722])
-    cs = CoverSettings(radius=30.0, fade_start=29.5, rings=((1.0, 1.0),))  # the base patch
+    # the cover where it dissolves is its outermost ring: that ring's patch over the whole disk
+    outer = CoverSettings().rings[-1][1]
+    cs = CoverSettings(radius=30.0, fade_start=29.5, rings=((1.0, outer),))
     rs = RenderSettings(msaa=1, shadow_map_size=512, lod=None, ground_detail=True, sky=False)
     fr = FrameRenderer(ctx)
     up = np.array([0.0, 1.0, 0.0])

@@ -54,6 +54,7 @@ class GroundPass:
         self._covers: dict[str, GroundCoverGPU] = {}
         # CoverSettings to draw instead of the scene's (benchmarks: variants side by side)
         self.cover_override = None
+        self.cover_per_vertex = True  # False: the forward pass's mesh program (benchmarks)
 
     def prepare(self, gpu: SceneGPU) -> None:
         """Once per uploaded scene, before its first frame (the skirt and the cover are built
@@ -138,7 +139,10 @@ class GroundPass:
             if key not in self._covers:
                 self._covers[key] = GroundCoverGPU(ctx, gpu.baked, self.cover_override)
             self._cover = self._covers[key]
-            tris += self._cover.draw(self.programs, gpu, lights, setup, white, settings.prt)
+            self._cover.per_vertex = self.cover_per_vertex
+            tris += self._cover.draw(
+                self.programs, gpu, lights, setup, white, settings.prt, settings.mode == "full"
+            )
         ctx.disable(moderngl.CULL_FACE)
         return tris
 

@@ -1,0 +1,99 @@
+// The ground cover's own program (render/ground_cover.py), vertex stage: the forward pass's
+// leaf light (Schlick two layers, translucency, cascaded shadows, PRT, aerial perspective;
+// forward.frag's formulas, the glossy sky term left out) evaluated per vertex, both sides.
+// Why per vertex: blades are a few pixels wide at most, and on llvmpipe the cover's cost was
+// its fragments (≈ +75 % of the meadow's frame with the forward program, MSAA 4); here the
+// fragment stage only picks a side and dithers. Plus the sward's self-shadowing
+// (ground_cover.glsl), which sub-texel blades cannot get from the shadow map.
+#include "prt.glsl"
+#include "instance.glsl"
+#include "schlick.glsl"
+#include "shadow_sample.glsl"
+#include "aerial.glsl"
+#include "ground_cover.glsl"
+
+uniform mat4 u_view_proj;
+uniform mat4 u_view;
+uniform vec3 u_eye;
+uniform vec3 u_sun_dir;
+uniform vec3 u_sun_irradiance;
+uniform vec3 u_base_color;
+uniform sampler2D u_color_tex;
+uniform float u_roughness;
+uniform float u_isotropy;
+uniform float u_f0;
+uniform vec3 u_transmittance;
+uniform bool u_use_shadows;
+uniform bool u_use_translucency;
+uniform bool u_use_indirect;
+uniform Aerial u_aerial;
+uniform bool u_use_aerial;
+uniform bool u_cover_self_shadow;
+
+in vec3 in_position;
+in vec3 in_normal;
+in vec4 in_tangent;
+in vec2 in_uv;
+
+flat out vec4 v_extra;
+out vec3 v_front;  // radiance towards the eye of the side the normal points to
+out vec3 v_back;
+
+vec3 side_light(vec3 n, vec3 t, vec3 v, vec3 albedo, vec3 e_near, vec3 e_far, float vis) {
+    vec3 l = u_sun_dir;
+    float geo_nl = dot(n, l);
+    vec3 c = vec3(0.0);
+    if (geo_nl > 0.0) {
+        vec2 tl = schlick_two_layer(n, t, v, l, u_roughness, u_isotropy, u_f0);
+        c += (vec3(tl.x) + tl.y * albedo) * u_sun_irradiance * geo_nl * vis;
+    } else if (u_use_translucency) {
+        c += u_transmittance / PI * u_sun_irradiance * (-geo_nl) * vis;
+    }
+    if (u_use_indirect) {
+        c += albedo / PI * e_near;
+        if (u_use_translucency) c += u_transmittance / PI * e_far;
+    }
+    return c;
+}
+
+void main() {
+    mat4 m = instance_matrix();
+    v_extra = i_extra;
+    vec4 wp = m * vec4(in_position, 1.0);
+    mat3 nm = mat3(m);
+    vec3 n = normalize(nm * in_normal);
+    vec3 t = nm * in_tangent.xyz;
+    t = t - n * dot(n, t);
+    t = length(t) > 1e-6 ? normalize(t) : vec3(1.0, 0.0, 0.0);
+    vec3 albedo = u_base_color * textureLod(u_color_tex, in_uv, 0.0).rgb;
+    vec3 v = normalize(u_eye - wp.xyz);
+    vec3 e0 = vec3(0.0), e1 = vec3(0.0), s0, s1;
+    if (u_use_indirect) {
+        prt_irradiance_split(gl_VertexID + u_vertex_offset, instance_index(), e0, e1, s0, s1);
+    }
+    float view_depth = -(u_view * wp).z;
+    float vis = 1.0;
+    if (dot(u_sun_irradiance, vec3(1.0)) > 0.0) {
+        if (u_use_shadows) {
+            float nl = dot(n, u_sun_dir);
+            vis = shadow_visibility(wp.xyz, nl >= 0.0 ? n : -n, view_depth);
+        }
+        // a dissolving cell (i_extra.z = 1, i_extra.y = the fraction kept) shows the blades
+        // behind it down to their darker lower parts, which a whole sward hides: its
+        // self-shadowing fades with it (exp(-G f A / mu_s): a sward f times as dense)
+        float kept = i_extra.z > 0.5 ? i_extra.y : 1.0;
+        if (u_cover_self_shadow) {
+            vis *= pow(cover_sun_visibility(in_position.y, u_sun_dir.y), kept);
+        }
+    }
+    v_front = side_light(n, t, v, albedo, e0, e1, vis);
+    v_back = side_light(-n, t, v, albedo, e1, e0, vis);
+    if (u_use_aerial) {
+        vec3 to = wp.xyz - u_eye;
+        float dist = length(to);
+        vec3 dir = to / max(dist, 1e-6);
+        v_front = aerial_apply(u_aerial, v_front, u_eye.y, dir, dist);
+        v_back = aerial_apply(u_aerial, v_back, u_eye.y, dir, dist);
+    }
+    gl_Position = u_view_proj * wp;
+}
