@@ -263,6 +263,18 @@ def test_operator_refuses_bad_members_and_too_little_memory(monkeypatch, tmp_pat
     with pytest.raises(LumifoliaError, match="members"):
         scene_lighting_part(s, 3, relight_members=0, **kw)
     monkeypatch.setenv("LUMIFOLIA_MAX_MEMORY_MB", "1")
+    # a relightable bake refuses at its first big step (the clustering signature)
+    fresh = tmp_path / "fresh"
+    with pytest.raises(LumifoliaError, match="clustering signature"):
+        scene_lighting_part(s, 3, **{**kw, "cache_dir": fresh})
+    assert not list(fresh.glob("signature-*.npz"))  # nothing half-written
+    # and the operator pass refuses on its own (a clustering made elsewhere)
+    monkeypatch.delenv("LUMIFOLIA_MAX_MEMORY_MB")
+    r = prepare_scene_lighting(s, 3, n_dirs=16, cache_dir=tmp_path, progress=False)
+    monkeypatch.setenv("LUMIFOLIA_MAX_MEMORY_MB", "1")
+    from lumifolia.envlight.geometry import OcclusionScene
+    from lumifolia.envlight.operator import cluster_operator_pass
+
     with pytest.raises(LumifoliaError, match="relight operator"):
-        scene_lighting_part(s, 3, **kw)
-    assert not list(tmp_path.glob("relight-*.npz"))  # nothing half-written
+        cluster_operator_pass(OcclusionScene(s, scene_proxies(s), "full"), s, r.clustering, 3, 16)
+    assert not list(tmp_path.glob("relight-*.npz"))

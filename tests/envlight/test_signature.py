@@ -8,7 +8,6 @@ import logging
 from dataclasses import replace
 
 import numpy as np
-import pytest
 
 from envlight.standins import flat_scene, leaf_ball
 from lumifolia.envlight.prepare import (

@@ -45,6 +45,7 @@ from lumifolia.envlight.local import fibonacci_sphere, sample_points
 from lumifolia.envlight.metrics import LUMA, irradiance_matrix
 from lumifolia.envlight.operator import GRID_COLUMNS, GRID_LAYERS, GROUND_COLUMNS, sun_grids
 from lumifolia.envlight.sundirs import SunDirections
+from lumifolia.limits import check_memory
 from lumifolia.scene.types import Scene
 
 SIGNATURE_VERSION = "signature-2"  # 2: every stored sun direction (1: 13 of them)
@@ -181,6 +182,13 @@ def signature_responses(
     sd = sun_directions or SunDirections()
     sel = signature_directions(sd)
     sdirs = sd.directions()[sel]
+    n_ids = occ.n_instances if subset is None else len(subset)
+    threads = threads or min(os.cpu_count() or 1, 8)
+    # the result (float32 features, or the raw responses) for every instance, the float64
+    # features of all of them once the caller converts, and the marches in flight
+    need = n_ids * (6 * n_groups(sd) * 12 + 9 * (2 * N_SKY + len(sel)) * 4)
+    need += threads * 3 * 4 * _FLOATS_PER_CHUNK
+    check_memory(need, f"clustering signature ({n_ids} instances, {len(sel)} sun directions)")
     g = stored_grids(occ, scene, sd, grids)
     shader = _Shader(((g[0][0], g[0][1][sel]), (g[1][0], g[1][1][sel])), sdirs)
     w = shader.width
@@ -193,7 +201,6 @@ def signature_responses(
     reduce = reduce or (lambda r: r)
     out = None
     chunk = max(1, _FLOATS_PER_CHUNK // (n_dirs * w))
-    threads = threads or min(os.cpu_count() or 1, 8)
 
     def work(s: int) -> tuple[int, np.ndarray]:
         sub = ids[s : s + chunk]
