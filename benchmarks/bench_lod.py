@@ -96,12 +96,16 @@ def main() -> None:
     ap.add_argument("--height", type=int, default=976)
     ap.add_argument("--cases", default="1,100,100k")
     ap.add_argument("--no-prt", action="store_true")
-    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "bench_lod.json"))
+    ap.add_argument(
+        "--out",
+        help="JSON result file (default benchmarks/results/bench_lod.json, "
+        "with --check lod_check.json)",
+    )
     a = ap.parse_args()
     if a.check:
         sk = Path(a.skies)
         skies = sorted(sk.glob("*.hdr")) if sk.is_dir() else [Path(x) for x in a.skies.split(",")]
-        out = str(Path(__file__).parent / "results" / "lod_check.json")
+        out = a.out or str(Path(__file__).parent / "results" / "lod_check.json")
         check_table(a.plants.split(","), skies, a.size, out)
         return
     cpu = cpu_costs()
@@ -113,7 +117,8 @@ def main() -> None:
     r["cpu"] = cpu
     r["date"] = time.strftime("%Y-%m-%d")
     print(_bench_text(r))
-    atomic_write_bytes(a.out, json.dumps(r, indent=2, default=float).encode())
+    out = a.out or str(Path(__file__).parent / "results" / "bench_lod.json")
+    atomic_write_bytes(out, json.dumps(r, indent=2, default=float).encode())
 
 
 if __name__ == "__main__":

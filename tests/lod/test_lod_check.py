@@ -63,3 +63,43 @@ def test_lod_check_of_a_real_model(gl_ctx, tmp_path):
     assert abs(lv[1]["luminance_ratio"] - 1) < 0.15, lv[1]
     assert abs(lv[2]["coverage_ratio"] - 1) < 0.15, lv[2]
     assert abs(lv[2]["luminance_ratio"] - 1) < 0.2, lv[2]
+
+
+def _sky_only_levels(gl_ctx, tmp_path, plant: str, sky: str, size: int) -> list:
+    """measure_levels of ``plant`` under ``sky`` with its sun switched off (the sky term only)."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from lumifolia.bake import bake
+    from lumifolia.baked import BakeSettings
+    from lumifolia.lod.check import power_of_two_textures, single_plant_scene
+    from lumifolia.plants import load_plant
+    from lumifolia.sky import load_skylight
+
+    sl = load_skylight(Path(sky))
+    sl = replace(sl, sun=replace(sl.sun, irradiance=np.zeros(3)))
+    model = power_of_two_textures(load_plant(plant))
+    baked = bake(
+        single_plant_scene(model, sl),
+        BakeSettings.draft(local_env=False, terrain_prt=False),
+        ctx=gl_ctx,
+        cache_dir=tmp_path,
+    )
+    r = FrameRenderer(gl_ctx)
+    try:
+        return measure_levels(r, baked, size)
+    finally:
+        r.release()
+
+
+def test_level1_sky_term_meets_the_3_percent_goal(gl_ctx, tmp_path, shared_data):
+    # The sky term (sun off) of level 1 against level 0 through lod check's measure, a real
+    # model and a shipped species under the real noon sky, 48². Level 1's transfer is level 0's
+    # reprojected and matched over what a viewer sees (transfer.seen); with the old match over
+    # the crown's area Tree_3's read 0.76 (measured at 64²: docs/lod_viewer.md).
+    sky = shared_data / "skies" / "noon_grass_1k.hdr"
+    for plant in ("quaternius_tree_3", "shrub"):
+        levels = _sky_only_levels(gl_ctx, tmp_path, plant, str(sky), 48)
+        print(plant, json.dumps(levels[1]))
+        assert abs(levels[1]["luminance_ratio"] - 1) < 0.03, (plant, levels[1])
+        assert abs(levels[1]["coverage_ratio"] - 1) < 0.03, (plant, levels[1])
