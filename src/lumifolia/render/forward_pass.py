@@ -409,7 +409,7 @@ class ForwardPass:
         set_uniform(prog, "u_lod_colors", settings.lod_colors)
         set_uniform(prog, "u_phong_exponent", float(settings.phong_exponent))
         set_uniform(prog, "u_alpha_to_coverage", settings.msaa > 1)
-        set_uniform(prog, "u_imp_coverage", settings.msaa > 1)  # impostor.glsl: edges as level 0's
+        set_uniform(prog, "u_imp_coverage", True)  # impostor.glsl: its coverage as a sample mask
         set_uniform(prog, "u_color_tex", UNIT_COLOR)
         set_uniform(prog, "u_normal_tex", UNIT_NORMAL)
         set_uniform(prog, "u_transfer", UNIT_TRANSFER)

@@ -93,10 +93,7 @@ void main() {
     ImpostorHit hit;
     if (!impostor_hit(u_eye, hit)) discard;
 #ifdef IMP_SAMPLE_MASK
-    if (u_imp_coverage) {
-        gl_SampleMask[0] = impostor_sample_mask(hit.alpha);
-        if (gl_SampleMask[0] == 0) discard;
-    }
+    if (u_imp_coverage) gl_SampleMask[0] = hit.mask;
 #endif
 #ifdef DEPTH_ONLY
     // gl_FragDepth bypasses the polygon offset: push the caster back along the light's rays

@@ -70,7 +70,8 @@ struct ImpostorHit {
     vec3 transmit;
     vec2 uv[4];      // atlas uv of the 4 views and their weights (coverage-weighted)
     float w[4];
-    float alpha;     // the pixel's covered fraction (alpha to coverage); 1 without
+    float alpha;     // the pixel's covered fraction (sample mask); 1 without
+    int mask;        // IMP_SAMPLE_MASK: the samples it covers
 };
 
 // The covered fraction as a sample mask: round(alpha · N) samples, dithered per pixel
@@ -157,10 +158,13 @@ bool impostor_hit(vec3 eye, out ImpostorHit hit) {
         // crown's texels are partly covered (sub-pixel leaves), and level 0 and the path
         // tracer mix the background into those pixels, while a hard test made each impostor
         // pixel all leaf or all background: over the pixels both call plant, the meadow's
-        // impostors read 0.42 of level 0 at MSAA 4 (1.00 at MSAA 1). Below an eighth a
-        // 4-sample pixel gets no sample: no shading.
+        // impostors read 0.42 of level 0 at MSAA 4 (1.00 at MSAA 1). At one sample per pixel
+        // the same mask is a dithered alpha test whose covered area is the capture's.
         hit.alpha = texelFetch(u_imp_transmit, texel, alpha_level).a;
-        if (hit.alpha < 0.125) return false;
+#ifdef IMP_SAMPLE_MASK
+        hit.mask = impostor_sample_mask(hit.alpha);
+        if (hit.mask == 0) return false;
+#endif
     } else {
         if (texelFetch(u_imp_albedo, texel, alpha_level).a < u_imp_cutoff) return false;
         hit.alpha = 1.0;
