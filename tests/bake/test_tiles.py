@@ -177,3 +177,40 @@ def test_tiled_bake_keeps_a_relight_operator(tmp_path, monkeypatch):
     assert tiled.mean() <= 1.5 * untiled.mean() + 0.005, (tiled, untiled)
     off = bake(scene, replace(TINY, lod=False), cache_dir=tmp_path)
     assert off.relight is None
+
+
+def test_tiled_relightable_bakes_share_clusters_relit_equals_fresh(
+    tmp_path, monkeypatch, shared_data
+):
+    """Relightable tiles cluster on the sky-independent signature, as the untiled bake does:
+    a fresh tiled bake under another captured sky (its sun at a stored direction) has the same
+    clusters and weights as the tiled bake under kloofendal, and relighting that bake gives
+    the fresh one's environments to 1e-4 though the light changed a lot. (The halo spans the
+    stand, so the tiles see what the operator's whole-scene pass sees: what is compared is the
+    relighting, not the halo's cut.)"""
+    from lumifolia.bake.relight import relight
+    from lumifolia.envlight.sundirs import SunDirections
+    from lumifolia.sky import load_skylight
+
+    monkeypatch.setattr(tl, "MIN_TILED_INSTANCES", 10)
+    monkeypatch.setattr(tl, "TILE_SIZE", 10.0)
+    monkeypatch.setattr(tl, "HALO", 10.0)
+    skies = shared_data / "skies"
+    sky_a = load_skylight(skies / "kloofendal_48d_partly_cloudy_puresky_1k.hdr", sh_order=3)
+    settings = replace(TINY, lod=False, relight=True, relight_members=64)
+    a = bake(replace(stand_scene(), sky=sky_a), settings, cache_dir=tmp_path / "a")
+    st = a.report["lighting"]
+    assert st["tiles"] == 4 and st["clustering_features"] == "signature"
+    sky_b = load_skylight(skies / "noon_grass_1k.hdr", sh_order=3)
+    sd = SunDirections()
+    d = sd.directions()[3 * sd.n_azimuth + 5].astype(np.float32)
+    sky_b = replace(sky_b, sun=replace(sky_b.sun, direction=d))
+    fresh = bake(replace(a.scene, sky=sky_b), settings, cache_dir=tmp_path / "b")
+    assert fresh.report["lighting"]["clusters"] == st["clusters"]
+    assert np.array_equal(fresh.relight.index, a.relight.index)
+    assert np.array_equal(fresh.relight.weights, a.relight.weights)
+    out = relight(a, sky_b)
+    scale = max(np.abs(v).max() for v in fresh.env_sh.values())
+    for k in a.env_sh:
+        np.testing.assert_allclose(out.env_sh[k], fresh.env_sh[k], rtol=1e-4, atol=1e-4 * scale)
+        assert np.abs(out.env_sh[k] - a.env_sh[k]).max() > 0.05 * scale

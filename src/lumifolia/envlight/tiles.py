@@ -38,6 +38,8 @@ from lumifolia.envlight.cluster import (
     cluster_environments,
     clustering_from_arrays,
     clustering_to_arrays,
+    features_from_view,
+    features_view,
 )
 from lumifolia.envlight.interpolate import interpolate_environments
 from lumifolia.envlight.local import local_environments_flat
@@ -47,10 +49,12 @@ from lumifolia.envlight.prepare import (
     DEFAULT_FEATURE_WEIGHT,
     DEFAULT_HIGH_BAND_FACTOR,
     DEFAULT_THRESHOLD,
+    RELIGHT_THRESHOLD,
+    clustering_features,
 )
 from lumifolia.scene.types import PlacedSpecies, Scene
 
-VERSION = "tiles-1"
+VERSION = "tiles-2"  # 2: relightable tiles cluster on the signature
 TILE_SIZE = 200.0  # metres; ~10k instances of meadow_1m's density per tile
 # metres of neighbouring instances around a tile. Measured on the default meadow (100 m tiles
 # against the untiled environments, docs/scaling.md): irradiance error mean / p99 12.7 % /
@@ -156,15 +160,20 @@ def tile_scene(base: Scene, xforms: list[np.ndarray]) -> Scene:
     )
 
 
-def lighting_settings(order: int, n_dirs: int, mode: str) -> dict:
-    """Everything besides geometry and sky that the tiled lighting's result depends on."""
+def lighting_settings(order: int, n_dirs: int, mode: str, relightable: bool = False) -> dict:
+    """Everything besides geometry and sky that the tiled lighting's result depends on.
+
+    ``relightable``: the tiles cluster on the sky-independent signature (with the
+    relightable threshold), as the untiled bake does (envlight/prepare.py), so a relit bake
+    keeps clusters that hold under any sky."""
     return {
         "version": VERSION,
         "order": order,
         "n_dirs": n_dirs,
         "mode": mode,
         "multi_point": True,
-        "threshold": DEFAULT_THRESHOLD,
+        "relightable": bool(relightable),
+        "threshold": RELIGHT_THRESHOLD if relightable else DEFAULT_THRESHOLD,
         "criterion": DEFAULT_CRITERION,
         "feature_weight": DEFAULT_FEATURE_WEIGHT,
         "high_band_factor": DEFAULT_HIGH_BAND_FACTOR,
@@ -261,6 +270,7 @@ def compute_tile(
         settings["criterion"],
         feature_weight=settings["feature_weight"],
         high_band_factor=settings["high_band_factor"],
+        **clustering_features(sub, settings, receivers_local, Path(cache_dir), proxies),
     )
     arrays = clustering_to_arrays(cl)
     atomic_save_npz(
@@ -287,6 +297,7 @@ def interpolation_view(cl: Clustering) -> dict[str, np.ndarray]:
         "maps": cl.maps,
         "radius": cl.radius,
         "threshold": np.array(cl.threshold),
+        **features_view(cl),
     }
 
 
@@ -305,6 +316,7 @@ def _view_clustering(v: dict) -> Clustering:
         threshold=float(v["threshold"]),
         criterion=DEFAULT_CRITERION,
         positional=False,
+        **features_from_view(v),
     )
 
 

@@ -37,7 +37,7 @@ class TiledLighting:
         self.order = settings.sh_order
         mode = choose_mode(scene)
         proxies = scene_proxies(scene)
-        self.settings = tl.lighting_settings(self.order, ENV_DIRECTIONS, mode)
+        self.settings = tl.lighting_settings(self.order, ENV_DIRECTIONS, mode, settings.relight)
         self.tile_size, self.halo = tl.TILE_SIZE, tl.HALO
         base = tl.base_scene(scene)
         self.key0 = tl.base_key(
@@ -125,6 +125,7 @@ class TiledLighting:
             "criterion": self.settings["criterion"],
             "feature_weight": self.settings["feature_weight"],
             "high_band_factor": self.settings["high_band_factor"],
+            "clustering_features": "signature" if self.settings["relightable"] else "environments",
             "storage_ratio": cl.storage_bytes() / (n * self.order**2 * 3 * 4) if n else 0.0,
             "irradiance_rel_error_mean": self._err_sum / n if n else 0.0,
             "irradiance_rel_error_max": self._err_max,
