@@ -83,6 +83,9 @@ class BakedSpecies:
     # crown-interior SH visibility grid of levels[0] (lumifolia.transfer.volume; bake part
     # bake/volume_part.py), shared by every mesh level; None = the renderer uses none
     volume: TransferVolume | None = None
+    # (levels, 2, SUN_GRID²) sun-term gains of each mesh level against level 0 over sun
+    # directions in the object frame ([0] shadowed, [1] unshadowed; lod.sun), or None (1)
+    sun_gain: np.ndarray | None = None
 
 
 @dataclass

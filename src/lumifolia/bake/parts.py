@@ -29,6 +29,15 @@ def bake_levels(model: PlantModel) -> list[PlantModel]:
     return mesh_levels(model)
 
 
+def bake_sun_gains(levels: list[PlantModel], cache_dir: Path) -> np.ndarray:
+    """(levels, 2, SUN_GRID²) float32: per level the ratio of level 0's seen sun light to its
+    own over the sun grid, [0] self-shadowed, [1] unshadowed (``lod.sun.sun_gain_table``;
+    ray cast, cached under <cache>/lod/); ones for level 0."""
+    from lumifolia.lod.sun import sun_gain_table
+
+    return np.stack([sun_gain_table(levels[0], m, cache_dir) for m in levels]).astype(np.float32)
+
+
 def bake_transfer(
     level: PlantModel, settings: BakeSettings, cache_dir: Path, progress: bool
 ) -> tuple[Transfer, bool, Path]:

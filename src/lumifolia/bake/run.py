@@ -35,7 +35,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from lumifolia.bake.engine.tasks import Outcome, peak_rss_mb
-from lumifolia.bake.parts import bake_levels, bake_relight
+from lumifolia.bake.parts import bake_levels, bake_relight, bake_sun_gains
 from lumifolia.baked import BakedScene, BakedSpecies, BakeSettings
 from lumifolia.cache import default_cache_dir, ensure_writable_dir
 from lumifolia.errors import LumifoliaError
@@ -211,6 +211,7 @@ def _bake(scene, settings, runner, root: Path, progress, ctx, crown_volume=False
         bs = by_model[id(sp.model)]
         bs.levels = bake_levels(sp.model) if settings.lod else [sp.model]
         bs.transfers = [None] * len(bs.levels)
+        bs.sun_gain = bake_sun_gains(bs.levels, root)  # lod.sun: level k's sun vs level 0's
     timings["levels"] = time.perf_counter() - t
 
     # stage 1: everything that needs only the scene
@@ -339,7 +340,8 @@ def _bake(scene, settings, runner, root: Path, progress, ctx, crown_volume=False
     for sp in scene.species:
         shared = by_model[id(sp.model)]
         species[sp.name] = BakedSpecies(
-            sp.name, shared.levels, shared.transfers, shared.impostor, shared.volume
+            sp.name, shared.levels, shared.transfers, shared.impostor, shared.volume,
+            shared.sun_gain,
         )
     workers_rss: dict[int, float] = {}
     for o in done.values():

@@ -137,6 +137,9 @@ def measure_levels(renderer, baked, size: int, settings=None, progress: bool = F
                 "luminance_ratio": (lum / max(cov, 1)) / (ref_lum / ref_cov),
                 "coverage_ratio": cov / ref_cov,
                 "flip": float(np.mean(flips)),
+                # absolute values (term-by-term measures subtract frames of two runs)
+                "luminance": lum / max(cov, 1),
+                "pixels": cov,
             }
         )
     return out

@@ -75,7 +75,7 @@ class ImpostorAtlas:
     shadowed sky transfer, 1 = interreflected transfer (grey: luminance-weighted),
     n² = TRANSFER_ORDER²
     coefficients in the object frame; straight (not premultiplied), empty texels filled from
-    their nearest covered neighbour, h = w = grid · transfer_px.
+    their nearest covered neighbour, h = w = grid · transfer_px. sun_vis: see the field.
     """
 
     grid: int
@@ -87,6 +87,9 @@ class ImpostorAtlas:
     transmit: np.ndarray
     input_hash: str = ""
     transfer: np.ndarray | None = None
+    # (SUN_GRID², h, w) float16: level 0's visibility of the sun per transfer texel for each
+    # sun direction of lod.sun's grid (object frame), or None (the billboard caster shadows it)
+    sun_vis: np.ndarray | None = None
 
     @property
     def frames(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

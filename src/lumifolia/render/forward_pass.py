@@ -16,6 +16,7 @@ import numpy as np
 from lumifolia.errors import LumifoliaError
 from lumifolia.lod.impostor import TRANSFER_ORDER
 from lumifolia.lod.plan import Batch
+from lumifolia.lod.sun import SUN_GRID
 from lumifolia.render import schlick
 from lumifolia.render.cascades import Cascade
 from lumifolia.render.scene_gpu import (
@@ -33,6 +34,7 @@ from lumifolia.render.shader_units import (
     UNIT_GROUND_NORMAL,
     UNIT_IMP_ALBEDO,
     UNIT_IMP_NORMAL,
+    UNIT_IMP_SUN,
     UNIT_IMP_TRANSFER,
     UNIT_IMP_TRANSMIT,
     UNIT_NORMAL,
@@ -219,6 +221,10 @@ def _impostor_uniforms(prog: moderngl.Program, s: SpeciesGPU, prt: bool) -> None
         set_uniform(prog, name, unit)
     imp.transfer_for(prt).use(UNIT_IMP_TRANSFER)
     set_uniform(prog, "u_imp_transfer", UNIT_IMP_TRANSFER)
+    imp.sun.use(UNIT_IMP_SUN)  # level 0's self-shadowing per texel (lod.sun), with the PRT
+    set_uniform(prog, "u_imp_sun", UNIT_IMP_SUN)
+    set_uniform(prog, "u_imp_has_sun", bool(prt and imp.has_sun))
+    set_uniform(prog, "u_sun_grid", SUN_GRID)
     m = imp.material
     set_uniform(prog, "u_alpha_test", False)
     set_uniform(prog, "u_has_color_tex", False)
@@ -228,6 +234,18 @@ def _impostor_uniforms(prog: moderngl.Program, s: SpeciesGPU, prt: bool) -> None
     set_uniform(prog, "u_isotropy", 1.0)  # no tangent frame in the atlas
     set_uniform(prog, "u_f0", float(m.schlick.f0))
     _top_layer(prog, m)
+
+
+def _sun_gain(prog: moderngl.Program, s: SpeciesGPU, level: int) -> None:
+    """The level's sun-term gain table over sun directions (lod.sun.sun_gain_table: level 0's
+    seen sun light over this level's, ray cast; [0] shadowed, [1] unshadowed); ones without."""
+    g = s.sun_gain
+    if g is None or level >= len(g):
+        table = np.ones((2, SUN_GRID * SUN_GRID), np.float32)
+    else:
+        table = np.asarray(g[level], np.float32)
+    set_uniform_bytes(prog, "u_lod_sun_gain", np.ascontiguousarray(table).tobytes())
+    set_uniform(prog, "u_sun_grid", SUN_GRID)
 
 
 def _volume(prog: moderngl.Program, gpu: SceneGPU, s: SpeciesGPU | None, on: bool) -> None:
@@ -283,6 +301,8 @@ def draw_batches(
             prog = use(programs.get(mg.order, "mesh", depth_only, gpu.order))
             (mg.transfer_tex if prt else mg.fallback_transfer_tex()).use(UNIT_TRANSFER)
             _volume(prog, gpu, s, volume and prt and not depth_only)
+            if not depth_only:
+                _sun_gain(prog, s, b.level)
             for part in mg.parts:
                 if depth_only:
                     (part.color_tex or white).use(UNIT_COLOR)

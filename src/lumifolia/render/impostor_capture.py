@@ -290,7 +290,7 @@ def bake_impostor(
     d = load_npz_or_heal(cache, "impostor atlas")
     if d is not None and all(k in d for k in ("center", "radius", "albedo", "normal")):
         t = d.get("transfer")
-        return ImpostorAtlas(
+        atlas = ImpostorAtlas(
             grid,
             px,
             d["center"],
@@ -301,6 +301,7 @@ def bake_impostor(
             key,
             t if transfer is not None else None,
         )
+        return _with_sun_visibility(atlas, model, cache.parent) if transfer is not None else atlas
     ctx = ctx if ctx is not None else shared_context()
     center, radius = bounding_sphere(model)
     tdata = transfer_vertex_data(transfer) if transfer is not None else None
@@ -331,4 +332,26 @@ def bake_impostor(
     if ttex is not None:
         arrays["transfer"] = ttex
     atomic_save_npz(cache, **arrays)
-    return ImpostorAtlas(grid, px, center, radius, albedo, normal, transmit, key, ttex)
+    atlas = ImpostorAtlas(grid, px, center, radius, albedo, normal, transmit, key, ttex)
+    return _with_sun_visibility(atlas, model, cache.parent) if ttex is not None else atlas
+
+
+def _with_sun_visibility(atlas: ImpostorAtlas, model: PlantModel, root: Path) -> ImpostorAtlas:
+    """The atlas with level 0's self-shadowing of the sun per transfer texel over the sun grid
+    (``lod.sun.texel_sun_visibility``: ray cast, no GL), cached beside the atlas under its own
+    key so a change of the sun's bake does not re-capture the views."""
+    from dataclasses import replace
+
+    from lumifolia.lod import sun
+
+    tp = atlas.frame_px // TRANSFER_DIVISOR
+    path = root / f"{atlas.input_hash[:24]}_sun{sun.VERSION}_{sun.SUN_GRID}.npz"
+    d = load_npz_or_heal(path, "impostor sun visibility")
+    if d is not None and "sun_vis" in d:
+        vis = np.asarray(d["sun_vis"])
+    else:
+        vis = sun.texel_sun_visibility(
+            model, atlas.center, atlas.radius, atlas.grid, tp
+        ).astype(np.float16)
+        atomic_save_npz(path, sun_vis=vis)
+    return replace(atlas, sun_vis=vis)

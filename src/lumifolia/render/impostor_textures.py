@@ -110,3 +110,17 @@ def transfer_texture(ctx: moderngl.Context, atlas: ImpostorAtlas) -> moderngl.Te
     tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
     tex.repeat_x = tex.repeat_y = False
     return tex
+
+
+def sun_texture(ctx: moderngl.Context, atlas: ImpostorAtlas) -> moderngl.TextureArray:
+    """The per-texel sun visibility (``ImpostorAtlas.sun_vis``) as an R16F array texture, a layer
+    per sun direction, bilinear, no mips (it is at the transfer's resolution); a 1×1 layer of
+    ones stands in when the atlas has none (the sampler still needs a texture)."""
+    v = atlas.sun_vis
+    if v is None:
+        v = np.ones((1, 1, 1), np.float16)
+    n, h, w = v.shape
+    tex = ctx.texture_array((w, h, n), 1, np.ascontiguousarray(v, np.float16).tobytes(), dtype="f2")
+    tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+    tex.repeat_x = tex.repeat_y = False
+    return tex

@@ -21,7 +21,7 @@ from lumifolia.lod.reproject import nearest_vertex_transfer
 from lumifolia.render.context import park
 from lumifolia.render.environment import instance_env_texels
 from lumifolia.render.impostor_capture import TRANSFER_DIVISOR, fill_empty
-from lumifolia.render.impostor_textures import atlas_textures, transfer_texture
+from lumifolia.render.impostor_textures import atlas_textures, sun_texture, transfer_texture
 from lumifolia.render.resources import FlatArray, ModelGPU, SkyTexture, TerrainGPU
 from lumifolia.transfer.types import Transfer
 
@@ -132,6 +132,8 @@ class ImpostorGPU:
         self.transfer = transfer_texture(ctx, atlas) if atlas.transfer is not None else None
         fallback = ImpostorAtlas(**{**atlas.__dict__, "transfer": unshadowed_atlas_transfer(atlas)})
         self.unshadowed = transfer_texture(ctx, fallback)
+        self.sun = sun_texture(ctx, atlas)  # level 0's sun visibility per texel (lod.sun)
+        self.has_sun = atlas.sun_vis is not None
         self.frames = []
         for x in atlas.frames:  # padded to the shader's 64 views (grid ≤ 8)
             pad = np.zeros((64, 3), np.float32)
@@ -152,7 +154,7 @@ class ImpostorGPU:
     def release(self) -> None:
         for t in self.textures:
             t.release()
-        for t in (self.transfer, self.unshadowed, self.corners):
+        for t in (self.transfer, self.unshadowed, self.sun, self.corners):
             if t is not None:
                 t.release()
 
@@ -227,6 +229,8 @@ class SpeciesGPU:
                 impostors[id(bs.impostor)] = ImpostorGPU(ctx, bs.impostor, bs.levels[0])
             self.impostor = impostors[id(bs.impostor)]
         self.n_levels = len(self.levels) + (self.impostor is not None)
+        # per mesh level (2, SUN_GRID²) sun-term gains against level 0 (lod.sun), or None
+        self.sun_gain = getattr(bs, "sun_gain", None)
         vol = getattr(bs, "volume", None)
         self.volume = VolumeGPU(ctx, vol) if vol is not None else None
         m = np.asarray(sp.world_from_object, np.float32).reshape(-1, 4, 4)

@@ -12,3 +12,4 @@ UNIT_IMP_TRANSMIT = 8
 UNIT_IMP_TRANSFER = 9
 UNIT_GROUND_ALBEDO = 10  # ground material (terrain): detail albedo array
 UNIT_GROUND_NORMAL = 11  # and its normal array
+UNIT_IMP_SUN = 23  # impostor: level 0's sun visibility per texel over sun directions

@@ -81,6 +81,30 @@ uniform bool u_use_ground;
 #endif
 #endif
 
+#if !defined(IMPOSTOR) && !defined(TERRAIN) && !defined(DEPTH_ONLY)
+// lod.sun: the level's sun term against level 0's over a hemi-octahedral grid of object-frame
+// sun directions (lod.sun.SUN_GRID² = 25; [0, 25) self-shadowed, [25, 50) unshadowed); ones at
+// level 0. Level 1's cards turn another area to the sun and shadow it otherwise.
+uniform float u_lod_sun_gain[50];
+uniform int u_sun_grid;
+
+float lod_sun_gain(vec3 l_obj, bool shadowed) {
+    vec3 d = vec3(l_obj.x, max(l_obj.y, 0.0), l_obj.z);
+    d /= abs(d.x) + abs(d.y) + abs(d.z);
+    vec2 g = (vec2(d.x + d.z, d.x - d.z) * 0.5 + 0.5) * float(u_sun_grid - 1);
+    vec2 c = clamp(floor(g), vec2(0.0), vec2(float(u_sun_grid - 2)));
+    vec2 w = clamp(g - c, 0.0, 1.0);
+    int base = shadowed ? 0 : u_sun_grid * u_sun_grid;
+    float v = 0.0;
+    for (int k = 0; k < 4; ++k) {
+        int di = k & 1, dj = k >> 1;
+        float wk = (di == 1 ? w.x : 1.0 - w.x) * (dj == 1 ? w.y : 1.0 - w.y);
+        v += wk * u_lod_sun_gain[base + (int(c.y) + dj) * u_sun_grid + int(c.x) + di];
+    }
+    return v;
+}
+#endif
+
 layout(location = 0) out vec4 f_color;
 layout(location = 1) out uint f_level;  // 255 - level code (clear 0 = background, 255)
 
@@ -197,8 +221,26 @@ void main() {
     // sun visibility (cascaded shadow map); the receiver is offset towards the light side
     float vis = 1.0;
     if (u_use_shadows && dot(u_sun_irradiance, vec3(1.0)) > 0.0) {
-        vis = shadow_visibility(world, geo_nl >= 0.0 ? n_geo : -n_geo, view_depth);
+        vec3 receiver = world;
+#if defined(IMPOSTOR) && !defined(DEPTH_ONLY)
+        // the crown's own shadow is baked per texel (impostor_sun_visibility); the map is read
+        // where the sun's ray leaves the bounding sphere, so only casters outside it count
+        if (u_imp_has_sun) {
+            vec3 oc = world - v_cw;
+            float rr = u_imp_radius * v_scale, b = dot(oc, l);
+            receiver = world + l * (sqrt(max(b * b - dot(oc, oc) + rr * rr, 0.0)) - b);
+        }
+#endif
+        // the receiver's pixel footprint (box-filtered like the reference's pixels)
+        vis = shadow_visibility_footprint(receiver, geo_nl >= 0.0 ? n_geo : -n_geo, view_depth,
+                                          dFdx(receiver), dFdy(receiver));
+#if defined(IMPOSTOR) && !defined(DEPTH_ONLY)
+        if (u_imp_has_sun) vis *= impostor_sun_visibility(hit, transpose(v_rot) * l);
+#endif
     }
+#if !defined(IMPOSTOR) && !defined(TERRAIN)
+    vis *= lod_sun_gain(normalize(obj_from_world * l), u_use_shadows);
+#endif
 
     vec3 color = vec3(0.0);
     if (u_mode == 0) {

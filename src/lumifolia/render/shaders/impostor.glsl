@@ -62,6 +62,9 @@ uniform sampler2D u_imp_transmit;
 uniform sampler2DArray u_imp_transfer;  // [side][kind][k] flattened, 4 per layer
 uniform float u_imp_cutoff;
 uniform bool u_imp_coverage;    // MSAA colour pass: alpha to coverage from the atlas coverage
+uniform sampler2DArray u_imp_sun;  // lod.sun: level 0's sun visibility per texel, a layer per
+uniform bool u_imp_has_sun;        // sun direction of a hemi-octahedral grid (object frame)
+uniform int u_sun_grid;
 
 struct ImpostorHit {
     vec3 world;      // the baked surface point
@@ -225,5 +228,25 @@ void impostor_irradiance(ImpostorHit hit, int instance, out vec3 e0, out vec3 e1
     }
     e0 = max(e0, vec3(0.0));
     e1 = max(e1, vec3(0.0));
+}
+// Level 0's visibility of the sun from the surface this texel sees (lod.sun.texel_sun_visibility:
+// ray cast through the full crown, |n·l|-weighted over the texel), read from the strongest view
+// and interpolated bilinearly between the 4 grid directions nearest the object-frame sun
+// (numpy mirror: lod.sun.interpolate). The billboard caster let about a third more sun into
+// the crown than level 0's own leaves (shrub, noon: visibility 0.81 for 0.62).
+float impostor_sun_visibility(ImpostorHit hit, vec3 l_obj) {
+    int kb = 0;
+    for (int k = 1; k < 4; ++k) if (hit.w[k] > hit.w[kb]) kb = k;
+    vec2 g = (hemi_oct_encode(l_obj) * 0.5 + 0.5) * float(u_sun_grid - 1);
+    vec2 c = clamp(floor(g), vec2(0.0), vec2(float(u_sun_grid - 2)));
+    vec2 w = clamp(g - c, 0.0, 1.0);
+    float v = 0.0;
+    for (int k = 0; k < 4; ++k) {
+        int di = k & 1, dj = k >> 1;
+        float wk = (di == 1 ? w.x : 1.0 - w.x) * (dj == 1 ? w.y : 1.0 - w.y);
+        int layer = (int(c.y) + dj) * u_sun_grid + int(c.x) + di;
+        v += wk * textureLod(u_imp_sun, vec3(hit.uv[kb], float(layer)), 0.0).r;
+    }
+    return clamp(v, 0.0, 1.0);
 }
 #endif
