@@ -34,6 +34,19 @@ def main(argv=None) -> dict:
     ap.add_argument("--frames", type=int, default=5)
     ap.add_argument("--msaa", type=int, default=4)
     ap.add_argument("--quality", choices=["draft", "final"], default="draft")
+    ap.add_argument(
+        "--rings",
+        action="append",
+        default=[],
+        metavar="JSON",
+        help="another cover beside the default, e.g. '[[0.25, 8, 2], [0.55, 4, 1], [1, 2, 1]]' "
+        "(CoverSettings.rings: edge / radius, blades × base, [segments]); repeatable",
+    )
+    ap.add_argument(
+        "--no-extra",
+        action="store_true",
+        help="without the slow older cases (the cover through forward.frag, the 16 m cover)",
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
 
@@ -64,20 +77,43 @@ def main(argv=None) -> dict:
     # the same through the forward pass's mesh program, and the previous session's cover (one
     # ring: 16 m, 240 blades/m², dissolve from 9 m, mesh program)
     from lumifolia.ground.cover import CoverSettings
-    from lumifolia.render.ground_cover import cover_settings
+    from lumifolia.render.ground_cover import COVER_AERIAL_STEPS, cover_settings
 
-    covers = {
-        "both": cover_settings(scene),
-        "both_one_ring_16m": CoverSettings(radius=16.0, fade_start=9.0, rings=((1.0, 1.0),)),
-    }
-    cases["both_one_ring_16m"] = cases["both"]
-    cases["both_forward_program"] = cases["both"]  # the cover through forward.frag's mesh program
+    from dataclasses import replace
+
+    default = cover_settings(scene)
+    covers = {"both": default}
+    # the previous session's default rings (0.65 M blades in 30 m), through the own program
+    covers["both_rings_065M"] = replace(default, rings=((0.25, 4.0), (0.55, 1.5), (1.0, 0.5)))
+    cases["both_rings_065M"] = cases["both"]
+    cases["both_aerial16"] = cases["both"]  # aerial.glsl's 16 segments per cover vertex
+    if not args.no_extra:
+        # older covers: one ring of 16 m, and the default, through forward.frag's mesh program
+        covers["both_one_ring_16m"] = CoverSettings(
+            radius=16.0, fade_start=9.0, rings=((1.0, 1.0),)
+        )
+        cases["both_one_ring_16m"] = cases["both"]
+        cases["both_forward_program"] = cases["both"]  # the cover through forward.frag's program
+    for k, text in enumerate(args.rings):
+        rings = tuple(tuple(float(x) for x in r) for r in json.loads(text))
+        covers[f"both_rings_{k}"] = replace(default, rings=rings)
+        cases[f"both_rings_{k}"] = cases["both"]
     times: dict[str, list[float]] = {k: [] for k in cases}
 
     def render(name, rs):
-        fr.ground.cover_override = covers.get(name, covers["both"])
+        fr.ground.cover_override = covers.get(name, default)
         fr.ground.cover_per_vertex = name not in ("both_forward_program", "both_one_ring_16m")
+        for c in fr.ground._covers.values():  # the default cover is "both"'s and this one's
+            c.aerial_steps = 16 if name == "both_aerial16" else COVER_AERIAL_STEPS
         fr.render(baked, cam, args.width, args.height, rs)
+
+    def blades_in_disk(c) -> int:
+        """Blades of every patch within the radius, before the frustum: the eye's disk."""
+        last = c.last
+        keep = np.array([k for k, _, _ in c.settings.ring_patches()])
+        n = int(keep[c.place(np.asarray(cam.eye, np.float64), None).ring].sum())
+        c.last = last
+        return n
 
     info: dict[str, dict] = {}
     for name, rs in cases.items():  # warm-up: programs, uploads, the patches' PRT
@@ -87,6 +123,8 @@ def main(argv=None) -> dict:
             "triangles": fr.stats.triangles,
             "cover_patches": None if c is None else int(c.last.matrices.shape[0]),
             "cover_blades_drawn": None if c is None else int(c.last_blades),
+            "cover_blades_in_disk": None if c is None else blades_in_disk(c),
+            "cover_rings": None if c is None else [list(r) for r in c.settings.rings],
         }
         print(f"warm {name}", file=sys.stderr)
     for k in range(args.frames):

@@ -9,7 +9,8 @@
         with them (the CLI's defaults); ``..._before_aces.png`` is the plain frame through the
         old ACES fit. ``--steps``: gallery_low_sun_steps.png adds one feature at a time.
         Each view's linear EXR is kept next to the PNG's cache (``--work``), so a rerun only
-        tone-maps; ``--force`` renders again.
+        tone-maps; ``--force`` renders again; ``--after-only`` renders only the frames with the
+        features on (what a change to a feature changes; the before PNGs stay).
     .venv/bin/python scripts/gallery.py display [--work DIR]
         docs/figures/look_display_transforms.png: the shipped sky, the four shared skies
         and the default stage under each, through every display transform (columns).
@@ -115,10 +116,14 @@ def gallery(a: argparse.Namespace) -> dict:
     for name, args in views.items():
         _log(f"gallery: {name}")
         info = {}
-        for tag, flags in (("before", PLAIN), ("after", [])):
+        tags = (("after", []),) if a.after_only else (("before", PLAIN), ("after", []))
+        for tag, flags in tags:
             exr = work / f"gallery_{name}{'' if tag == 'after' else '_before'}.exr"
             info[tag] = _render(args + size + flags, exr, a.force)
-        if all("error" not in v for v in info.values()):
+        if a.after_only and "error" not in info["after"]:
+            # the before frames have issue 14's features off: what changed is only the after
+            save_image(Path(a.out) / f"gallery_{name}.png", read_exr(work / f"gallery_{name}.exr"))
+        elif all("error" not in v for v in info.values()):
             after = read_exr(work / f"gallery_{name}.exr")
             before = read_exr(work / f"gallery_{name}_before.exr")
             save_image(Path(a.out) / f"gallery_{name}.png", after)  # default transform
@@ -496,6 +501,11 @@ def main(argv: list[str] | None = None) -> int:
             "--steps", action="store_true", help="render: also low_sun feature by feature"
         )
         s.add_argument("--views", default="", help="render: only these views (comma list)")
+        s.add_argument(
+            "--after-only",
+            action="store_true",
+            help="render: only the frames with the features on (the before PNGs are kept)",
+        )
         s.add_argument(
             "--quality",
             choices=("draft", "final"),

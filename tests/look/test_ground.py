@@ -303,3 +303,61 @@ def test_ground_surface_equals_the_separate_functions(gl_ctx, tex):
     assert np.quantile(np.abs(a_sep - want).max(1), 0.99) < 2e-3
     for a in arrays:
         a.release()
+
+
+def _shift_correlation(img: np.ndarray, dx: int, dy: int) -> float:
+    """Correlation of the image with itself moved by (dx, dy) pixels (overlap only)."""
+    h, w = img.shape
+    a = img[: h - dy, : w - dx]
+    b = img[dy:, dx:]
+    return float(np.corrcoef(a.ravel(), b.ravel())[0, 1])
+
+
+@pytest.mark.parametrize("height", [60.0, 120.0])
+def test_no_period_in_the_rendered_ground_at_distance(gl_ctx, height):
+    """Issue 14: "no visible tiling at distance". The whole frame path (terrain program,
+    mipmaps, the hex tiling): grass seen straight down from 60 and 120 m under a constant sky,
+    8 and 4 pixels a 1.5 m tile. A plain repeat is periodic with the tile (correlation 1 one
+    tile over); the rendered ground is not (measured |r| ≤ 0.011 at one and two tiles), though
+    at 8 px a tile neighbouring pixels still correlate (0.38: the texture's structure survives
+    the mipmaps)."""
+    from lumifolia.baked import BakedScene, BakeSettings
+    from lumifolia.render.frame import FrameRenderer
+    from lumifolia.render.settings import RenderSettings
+    from lumifolia.render.stage import ground_plane
+    from lumifolia.scene.types import Camera, Scene
+    from lumifolia.sky import skylight_from_image
+
+    tile = GROUND_CLASSES[CLASS_INDEX["grass"]].tile_size_m
+    assert tile == 1.5
+    size, per = 192, int(round(8 * 60.0 / height))
+    half_view = size * tile / per / 2.0  # metres from the centre to the frame's edge
+    cam = Camera(
+        "down",
+        eye=np.array([0.3, height, 0.7]),
+        target=np.array([0.3, 0.0, 0.7]),
+        up=np.array([0.0, 0.0, -1.0]),
+        fov_y_deg=float(2 * np.degrees(np.arctan(half_view / height))),
+        near=1.0,
+        far=2 * height,
+    )
+    sky = skylight_from_image(np.full((32, 64, 3), 0.3, np.float32), sh_order=3)
+    scene = Scene("far-ground", sky, ground_plane(2 * half_view + 10, 8), [], {"down": cam})
+    baked = BakedScene(scene, BakeSettings(sh_order=3, terrain_prt=False, lod=False), {})
+    r = FrameRenderer(gl_ctx)
+    try:
+        img = r.render(baked, cam, size, size, RenderSettings(msaa=1, lod=None, ground_detail=True))
+    finally:
+        r.release()
+    y = img @ np.array([0.2126, 0.7152, 0.0722])
+    assert y.std() / y.mean() > 0.02  # detail is there, not the flat mean
+    near = _shift_correlation(y, 1, 0)
+    periods = [_shift_correlation(y, k * per, 0) for k in (1, 2)]
+    periods += [_shift_correlation(y, 0, k * per) for k in (1, 2)]
+    print(
+        f"{height} m: contrast {y.std() / y.mean():.3f}, 1 px {near:.3f}, "
+        f"one and two tiles over {np.round(periods, 3)}"
+    )
+    if per >= 8:  # at 4 px a tile the hex grid's cells are about a pixel: no structure left
+        assert near > 0.3
+    assert max(abs(c) for c in periods) < 0.2

@@ -252,14 +252,15 @@ def test_terrain_visibility_when_sky_and_transfer_orders_differ():
 # --- level of detail: rings of fewer, wider blades outwards ----------------------------------
 
 
-def test_rings_hold_their_densities_and_millions_fit_a_larger_disk():
-    cs = CoverSettings()  # the defaults: 30 m, 960 / 360 / 120 blades per m²
+def test_rings_hold_their_densities_and_millions_fit_the_disk():
+    cs = CoverSettings()  # the defaults: 30 m, 1920 / 1440 / 240 blades per m²
     eye = np.array([0.0, 1.6, 0.0])
     p = place_cover(eye, cs, _flat, _no_slope, _weights("grass"))
     keep = np.array([k for k, _, _ in cs.ring_patches()])
-    assert list(keep) == [960, 360, 120]
+    assert list(keep) == [1920, 1440, 240]
+    assert [s for _, _, s in cs.ring_patches()] == [2, 1, 1]  # one triangle a blade beyond 7.5 m
     d = np.linalg.norm(p.matrices[:, :3, 3] - eye, axis=1)
-    edges = np.array([e for e, _ in cs.rings]) * cs.radius
+    edges = np.array([r[0] for r in cs.rings]) * cs.radius
     # each cell's ring follows its distance (edges jittered by at most 0.75 m per cell)
     lo = np.concatenate([[0.0], edges[:-1]])[p.ring]
     assert (d > lo - 0.76).all() and (d < edges[p.ring] + 0.76).all()
@@ -267,7 +268,7 @@ def test_rings_hold_their_densities_and_millions_fit_a_larger_disk():
     annuli = np.pi * np.diff(np.concatenate([[0.0], edges]) ** 2)
     assert blades == pytest.approx((annuli * keep).sum(), rel=0.08)
     print("blades within", cs.radius, "m:", blades)
-    assert blades > 600_000
+    assert blades > 2_000_000  # issue 14: "millions of blades within a few tens of metres"
 
 
 def test_ring_patches_are_nested_and_keep_the_blades_cover():
@@ -282,7 +283,7 @@ def test_ring_patches_are_nested_and_keep_the_blades_cover():
         return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
 
     base = area(patch_model(0, cs.blades_max(), 0, cs.seed, cs.blades, 1.0, 2).parts[0])
-    for (keep, width, segments), (_, m) in zip(cs.ring_patches(), cs.rings):
+    for (keep, width, segments), (_, m, *_) in zip(cs.ring_patches(), cs.rings):
         ring = patch_model(0, cs.blades_max(), 0, cs.seed, keep, width, segments).parts[0]
         per = 2 * segments + 1
         tips = ring.positions.reshape(keep, per, 3)[:, -1]
@@ -336,3 +337,93 @@ def test_per_vertex_program_lights_the_cover_as_the_forward_program(frame, meado
     assert 0.5 < drop < 0.98
     if elevation < 10.0:
         assert drop < 0.85  # a low sun reaches few blades' lower halves
+
+
+def test_per_vertex_air_at_two_segments_equals_sixteen(frame, meadow, monkeypatch):
+    """The cover's program evaluates the aerial perspective once per vertex at 2 segments
+    (COVER_AERIAL_STEPS) instead of aerial.glsl's 16: within the cover's radius the air's
+    density hardly changes along a ray, so both agree. Air 2000 × the default's (visibility
+    ≈ 11 m) so that it changes the cover by far more than the tolerance."""
+    from lumifolia.atmosphere import atmosphere_from_turbidity
+    from lumifolia.render import forward_pass
+
+    thin = atmosphere_from_turbidity(3.0)
+    thick = replace(
+        thin,
+        rayleigh=2000 * thin.rayleigh,
+        mie_scattering=2000 * thin.mie_scattering,
+        mie_extinction=2000 * thin.mie_extinction,
+    )
+    monkeypatch.setattr(forward_pass, "scene_atmosphere", lambda scene: thick)
+    baked, cs = meadow
+    # a fresh scene object: the forward pass keys its cached air on the scene
+    b = replace(baked, scene=replace(baked.scene))
+    cam = Camera(
+        "c", eye=np.array([0.0, 1.6, 0.0]), target=np.array([0.0, 0.2, -10.0]), fov_y_deg=50
+    )
+    rs = RenderSettings(msaa=1, shadow_map_size=512, lod=None, ground_cover=True, sky=False)
+    out = {}
+    for steps in (16, 2, None):
+        frame.render(b, cam, W, H, rs.with_(aerial=steps is not None))
+        frame.ground.cover.aerial_steps = steps or 2
+        img = frame.render(b, cam, W, H, rs.with_(aerial=steps is not None))
+        cover = frame.level_image() == COVER_LEVEL
+        assert cover.mean() > 0.2
+        out[steps] = img
+    frame.ground.cover.aerial_steps = 2
+    both = cover & (out[16] @ LUM > 0)
+    a, b16, none = (out[k][both] @ LUM for k in (2, 16, None))
+    print("air / none", a.mean() / none.mean(), "2 / 16 segments", a.mean() / b16.mean())
+    assert abs(a.mean() / none.mean() - 1.0) > 0.1  # the air shows
+    np.testing.assert_allclose(a, b16, rtol=2e-3, atol=1e-6)
+
+
+def test_density_follows_the_scenes_land_cover_raster():
+    """Issue 14 item 3 "density from the scene (per land-cover class)": on the example
+    landscape (Heidelberg DEM, its land-cover raster → Terrain.ground_weights) the cells that
+    hold a patch are, per class, the scene's density of that class."""
+    from pathlib import Path
+
+    from lumifolia.render.ground_cover import CoverGround
+    from lumifolia.terrain import load_terrain
+
+    root = Path(__file__).resolve().parents[2]
+    names = {1: "grass", 2: "soil", 3: "rock", 4: "forest_floor"}
+    legend = {k: np.full(3, 0.1 * k, np.float32) for k in names}
+    t = load_terrain(
+        root / "src/lumifolia/data/scenes/terrain/heidelberg_2km.tif",
+        land_cover=root / "examples/landscape/landcover.tif",
+        legend=legend,
+        land_cover_classes=names,
+    )
+    ground = CoverGround(t)
+    density = {"grass": 0.9, "soil": 0.15, "rock": 0.0, "forest_floor": 0.35}
+    cs = CoverSettings(radius=200.0, fade_start=150.0, density=density)
+    got = {k: [0, 0] for k in density}  # class → (cells, cells with a patch)
+    for fx, fz in ((0.3, 0.3), (0.7, 0.3), (0.3, 0.7), (0.7, 0.7), (0.5, 0.5)):
+        x = t.origin[0] + fx * t.spacing * (t.heights.shape[1] - 1)
+        z = t.origin[1] + fz * t.spacing * (t.heights.shape[0] - 1)
+        eye = np.array([x, float(t.height_at(np.array([x]), np.array([z]))[0]) + 1.6, z])
+        p = ground.place(eye, cs)
+        placed = {(round(float(a), 3), round(float(b), 3)) for a, b in p.matrices[:, [0, 2], 3]}
+        # every cell of the disk, as place_cover sees it
+        ix, iz = np.meshgrid(
+            np.arange(np.floor(x - 200), np.ceil(x + 200)),
+            np.arange(np.floor(z - 200), np.ceil(z + 200)),
+        )
+        cx, cz = ix.ravel() + 0.5, iz.ravel() + 0.5
+        h = t.height_at(cx, cz)
+        on = np.isfinite(h) & (np.hypot(np.hypot(cx - x, cz - z), eye[1] - np.nan_to_num(h)) < 200)
+        cx, cz = cx[on], cz[on]
+        w = ground.weights_at(cx, cz)
+        has = np.array([(round(a, 3), round(b, 3)) in placed for a, b in zip(cx, cz)])
+        for name, k in CLASS_INDEX.items():
+            pure = w[:, k] > 0.97
+            got[name][0] += int(pure.sum())
+            got[name][1] += int(has[pure].sum())
+    print({k: (n, round(m / max(n, 1), 3)) for k, (n, m) in got.items()})
+    for name, (n, m) in got.items():
+        if n < 2000:
+            continue  # too few pure cells of this class here to measure
+        assert m / n == pytest.approx(density[name], abs=0.03), name
+    assert sum(n >= 2000 for n, _ in got.values()) >= 2  # grass and forest at least

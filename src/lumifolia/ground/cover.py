@@ -28,11 +28,14 @@ from lumifolia.plants.model import MeshPart, PlantModel
 
 PATCH_M = 1.0  # side of one patch (the grid cell)
 DEFAULT_DENSITY = {"grass": 1.0, "soil": 0.15, "rock": 0.0, "forest_floor": 0.35}
-# Per-blade level of detail (outer edge / radius, blades × the base density): 4× the blades
-# (√-thinner) within a quarter of the radius, 1.5× to 55 %, then half as many blades twice as
-# wide, one triangle each, to the radius — with the defaults (30 m, 240 blades/m²) 960 /
-# 360 / 120 blades per m², ≈ 0.65 M blades in the disk (bench_look.py: the frame cost).
-DEFAULT_RINGS = ((0.25, 4.0), (0.55, 1.5), (1.0, 0.5))
+# Per-blade level of detail (outer edge / radius, blades × the base density, segments a blade):
+# 8× the blades (√8-thinner, two segments) within a quarter of the radius, 6× with one triangle
+# each to 70 %, then the base patch's density and blade area (the sward table's, §11 of
+# docs/look.md), one triangle each, to the radius — with the defaults (30 m, 240 blades/m²)
+# 1920 / 1440 / 240 blades per m², ≈ 2.4 M blades in the disk (bench_look.py: the frame cost).
+# The outer ring starts at 21 m, inside the dissolve (from 20 m), which hides the step in
+# blade area there; rendered, the bands' mean luminance differs by ≤ 5 % between 1× and 6×.
+DEFAULT_RINGS = ((0.25, 8.0, 2), (0.7, 6.0, 1), (1.0, 1.0, 1))
 
 # Blade colours (linear albedo): a green sward with dry and yellow-green blades mixed in;
 # leaf reflectance of grasses ≈ 0.05–0.10 red, 0.12–0.20 green, 0.03–0.06 blue in the
@@ -85,10 +88,12 @@ class CoverSettings:
         where the extra blades add cover (√ scaling); one segment (one triangle) a blade where
         the ring has at most half the base density."""
         out = []
-        for _, m in self.rings:
+        for ring in self.rings:
+            m = ring[1]
             keep = max(1, int(round(self.blades * m)))
             width = 1.0 / m if m < 1.0 else 1.0 / np.sqrt(m)
-            out.append((keep, float(width), 1 if m <= 0.5 else 2))
+            segments = int(ring[2]) if len(ring) > 2 else (1 if m <= 0.5 else 2)
+            out.append((keep, float(width), segments))
         return out
 
     def blades_max(self) -> int:
@@ -360,7 +365,7 @@ def place_cover(
     fade = (1.0 - t * t * (3.0 - 2.0 * t)).astype(np.float32)
     # the level of detail: ring by distance, its edges jittered per cell by up to ±0.75 m
     # (a hashed draw, fixed per cell) so no circle shows where the density steps
-    edges = np.array([e for e, _ in settings.rings], np.float64) * r
+    edges = np.array([ring[0] for ring in settings.rings], np.float64) * r
     jitter = (((hs >> np.uint64(26)) & np.uint64(0x3F)).astype(np.float64) / 63.0 - 0.5) * 1.5
     ring = np.minimum(np.searchsorted(edges, dist + jitter, side="right"), len(edges) - 1).astype(
         np.int64

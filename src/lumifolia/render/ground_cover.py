@@ -25,19 +25,25 @@ from lumifolia.ground.cover import (
 )
 from lumifolia.ground.skirt import terrain_weights
 from lumifolia.lod.cull import cull_spheres
+from lumifolia.lod.sun import SUN_GRID
 from lumifolia.render import forward_pass
 from lumifolia.render.environment import instance_env_texels
 from lumifolia.render.forward_pass import FrameLights, Programs, _material
 from lumifolia.render.resources import FlatArray, ModelGPU
 from lumifolia.render.scene_gpu import Stream, part_vao
 from lumifolia.render.shader_units import UNIT_ENV, UNIT_TRANSFER
-from lumifolia.render.shaderlib import set_uniform
+from lumifolia.render.shaderlib import set_uniform, set_uniform_bytes
 from lumifolia.transfer.types import Transfer
 
 COVER_ORDER = 3  # SH order of the patches' PRT and environments (small on screen)
 COVER_LEVEL = 3  # level code in the level image
 VIS_LEVELS = 16
 PRT = {"order": COVER_ORDER, "samples": 64, "bounces": 1}
+# aerial perspective segments per cover vertex (aerial.glsl's default 16 is for rays to the
+# horizon): along ≤ 30 m the air's density changes by < 3 % (scale heights ≥ 1.2 km), and the
+# energy-conserving segment sum is exact for a constant density, so 2 segments are within
+# 1e-4 of 16 (tests/look/test_ground_cover.py)
+COVER_AERIAL_STEPS = 2
 
 
 def cover_settings(scene) -> CoverSettings:
@@ -92,6 +98,52 @@ def terrain_visibility(baked) -> np.ndarray:
     return np.clip(e / np.maximum(e_open, 1e-9), 0.0, 1.0)
 
 
+class CoverGround:
+    """Where the cover stands (numpy): the terrain's heights, slopes and ground-class weights
+    (the land-cover raster's where the scene drapes one, else slope) looked up per cell, and
+    the frame's placement (lumifolia.ground.cover.place_cover)."""
+
+    def __init__(self, terrain):
+        t = terrain
+        self.terrain = t
+        self.weights = terrain_weights(t)
+        self.grad = np.gradient(t.heights.astype(np.float64), t.spacing)  # (d/dz, d/dx)
+
+    def grid_index(self, x, z):
+        t = self.terrain
+        rows, cols = t.heights.shape
+        c = np.clip(np.round((np.asarray(x) - t.origin[0]) / t.spacing).astype(int), 0, cols - 1)
+        r = np.clip(np.round((np.asarray(z) - t.origin[1]) / t.spacing).astype(int), 0, rows - 1)
+        return r, c
+
+    def gradient_at(self, x, z):
+        r, c = self.grid_index(x, z)
+        return self.grad[1][r, c], self.grad[0][r, c]
+
+    def weights_at(self, x, z) -> np.ndarray:
+        """(N, 4) ground-class weights at the nearest grid vertex."""
+        t = self.terrain
+        if t.positions.shape[0] != t.heights.size:  # not a plain grid mesh: slope weights
+            from lumifolia.ground.blend import weights_from_slope
+            from lumifolia.terrain import slope_degrees
+
+            return weights_from_slope(slope_degrees(t, x, z))
+        r, c = self.grid_index(x, z)
+        return self.weights[r * t.heights.shape[1] + c]
+
+    def place(
+        self, eye: np.ndarray, settings: CoverSettings, view_proj: np.ndarray | None = None
+    ) -> CoverPlacement:
+        """The patches around ``eye`` (view_proj None: the whole disk, no frustum culling)."""
+
+        def visible(centres, radius):
+            return cull_spheres(view_proj, centres, radius)
+
+        cull = visible if view_proj is not None else None
+        t = self.terrain
+        return place_cover(eye, settings, t.height_at, self.gradient_at, self.weights_at, cull)
+
+
 class GroundCoverGPU:
     """The patches, their transfers and environments for one baked scene."""
 
@@ -119,56 +171,33 @@ class GroundCoverGPU:
         env = np.concatenate([vis[:, None, None] * L[None]] * 4)
         mats = np.repeat(_turns(), VIS_LEVELS, axis=0)
         self.env = FlatArray(ctx, instance_env_texels(mats, scene.sky, COVER_ORDER, env))
-        t = self.terrain
         self.vis = terrain_visibility(baked)
-        self.weights = terrain_weights(t)
-        self.grad = np.gradient(t.heights.astype(np.float64), t.spacing)  # (d/dz, d/dx)
+        self.ground = CoverGround(self.terrain)
         self.last: CoverPlacement | None = None
         # the cover's own program (cover.vert/.frag: the leaf light per vertex + the sward's
         # self-shadowing) in full mode; False = the forward pass's mesh program (as before)
         self.per_vertex = True
         self.self_shadow = True
-        self._program: moderngl.Program | None = None
+        self.aerial_steps = COVER_AERIAL_STEPS  # benchmarks: aerial.glsl's 16 beside it
+        self._programs: dict[int, moderngl.Program] = {}
 
     def program(self) -> moderngl.Program:
-        if self._program is None:
+        steps = int(self.aerial_steps)
+        if steps not in self._programs:
             from lumifolia.render.shaderlib import build_program
 
             n2 = COVER_ORDER * COVER_ORDER
-            self._program = build_program(
-                self.ctx, "cover.vert", "cover.frag", {"SH_N": n2, "ENV_N": n2}
+            self._programs[steps] = build_program(
+                self.ctx,
+                "cover.vert",
+                "cover.frag",
+                {"SH_N": n2, "ENV_N": n2, "AERIAL_STEPS": steps},
             )
-        return self._program
+        return self._programs[steps]
 
-    def _grid_index(self, x, z):
-        t = self.terrain
-        rows, cols = t.heights.shape
-        c = np.clip(np.round((np.asarray(x) - t.origin[0]) / t.spacing).astype(int), 0, cols - 1)
-        r = np.clip(np.round((np.asarray(z) - t.origin[1]) / t.spacing).astype(int), 0, rows - 1)
-        return r, c
-
-    def place(self, eye: np.ndarray, view_proj: np.ndarray) -> CoverPlacement:
-        t = self.terrain
-        n_vertices = t.positions.shape[0]
-        grid = n_vertices == t.heights.size
-
-        def gradient_at(x, z):
-            r, c = self._grid_index(x, z)
-            return self.grad[1][r, c], self.grad[0][r, c]
-
-        def weights_at(x, z):
-            if not grid:  # not a plain grid mesh: slope weights of the height grid
-                from lumifolia.ground.blend import weights_from_slope
-                from lumifolia.terrain import slope_degrees
-
-                return weights_from_slope(slope_degrees(t, x, z))
-            r, c = self._grid_index(x, z)
-            return self.weights[r * t.heights.shape[1] + c]
-
-        def visible(centres, radius):
-            return cull_spheres(view_proj, centres, radius)
-
-        self.last = place_cover(eye, self.settings, t.height_at, gradient_at, weights_at, visible)
+    def place(self, eye: np.ndarray, view_proj: np.ndarray | None) -> CoverPlacement:
+        """This frame's patches (view_proj None: the whole disk, no frustum culling)."""
+        self.last = self.ground.place(eye, self.settings, view_proj)
         return self.last
 
     def env_index(self, p: CoverPlacement) -> np.ndarray:
@@ -176,7 +205,7 @@ class GroundCoverGPU:
         if p.matrices.shape[0] == 0:
             return np.zeros(0, np.int64)
         if t.positions.shape[0] == t.heights.size:
-            r, c = self._grid_index(p.matrices[:, 0, 3], p.matrices[:, 2, 3])
+            r, c = self.ground.grid_index(p.matrices[:, 0, 3], p.matrices[:, 2, 3])
             v = self.vis[r * t.heights.shape[1] + c]
         else:
             v = np.ones(p.matrices.shape[0])
@@ -206,6 +235,12 @@ class GroundCoverGPU:
             prog = programs.get(COVER_ORDER, "mesh", False, COVER_ORDER)
         setup(prog)
         set_uniform(prog, "u_cover_self_shadow", self.self_shadow)
+        if prog is not self._programs.get(int(self.aerial_steps)):
+            # the mesh program scales the sun by a level-of-detail gain table (lod.sun) that
+            # only species draws set: the cover is level 0 of itself, its gains are ones
+            ones = np.ones(2 * SUN_GRID * SUN_GRID, np.float32)
+            set_uniform_bytes(prog, "u_lod_sun_gain", ones.tobytes())
+            set_uniform(prog, "u_sun_grid", SUN_GRID)
         # no crown volume on the patches: its stand-in samplers bound on their own units
         forward_pass._volume(prog, gpu, None, False)
         self.env.use(UNIT_ENV)
@@ -244,9 +279,9 @@ class GroundCoverGPU:
         return tris
 
     def release(self) -> None:
-        if self._program is not None:
-            self._program.release()
-            self._program = None
+        for prog in self._programs.values():
+            prog.release()
+        self._programs = {}
         for m in self.models:
             m.release()
         for s in self.streams:
@@ -310,8 +345,8 @@ def measure_sward(ctx, width: int = 240, height: int = 180, progress: bool = Tru
 
     lum = np.array([0.2126, 0.7152, 0.0722])
     # the cover where it dissolves is its outermost ring: that ring's patch over the whole disk
-    outer = CoverSettings().rings[-1][1]
-    cs = CoverSettings(radius=30.0, fade_start=29.5, rings=((1.0, outer),))
+    outer = tuple(CoverSettings().rings[-1][1:])  # blades × base, [segments]
+    cs = CoverSettings(radius=30.0, fade_start=29.5, rings=((1.0, *outer),))
     rs = RenderSettings(msaa=1, shadow_map_size=512, lod=None, ground_detail=True, sky=False)
     fr = FrameRenderer(ctx)
     up = np.array([0.0, 1.0, 0.0])

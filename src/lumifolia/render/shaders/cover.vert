@@ -89,11 +89,16 @@ void main() {
     v_front = side_light(n, t, v, albedo, e0, e1, vis);
     v_back = side_light(-n, t, v, albedo, e1, e0, vis);
     if (u_use_aerial) {
+        // the air's transmittance and in-scattering depend on the ray only: once for both
+        // sides (AERIAL_STEPS is set low for this program: within the cover's few tens of
+        // metres the air's density hardly changes along the ray, k·d < 0.03)
         vec3 to = wp.xyz - u_eye;
         float dist = length(to);
         vec3 dir = to / max(dist, 1e-6);
-        v_front = aerial_apply(u_aerial, v_front, u_eye.y, dir, dist);
-        v_back = aerial_apply(u_aerial, v_back, u_eye.y, dir, dist);
+        vec3 tr = aerial_transmittance(u_aerial, u_eye.y, dir, dist);
+        vec3 l_in = aerial_inscatter(u_aerial, u_eye.y, dir, dist);
+        v_front = v_front * tr + l_in;
+        v_back = v_back * tr + l_in;
     }
     gl_Position = u_view_proj * wp;
 }
