@@ -65,8 +65,9 @@ def test_lod_check_of_a_real_model(gl_ctx, tmp_path):
     assert abs(lv[2]["luminance_ratio"] - 1) < 0.2, lv[2]
 
 
-def _sky_only_levels(gl_ctx, tmp_path, plant: str, sky: str, size: int) -> list:
-    """measure_levels of ``plant`` under ``sky`` with its sun switched off (the sky term only)."""
+def _sky_only_levels(gl_ctx, tmp_path, plant: str, sky: str, size: int, sun_off=True) -> list:
+    """measure_levels of ``plant`` under ``sky`` with its sun switched off (the sky term only;
+    ``sun_off=False``: the whole light)."""
     from dataclasses import replace
     from pathlib import Path
 
@@ -77,7 +78,8 @@ def _sky_only_levels(gl_ctx, tmp_path, plant: str, sky: str, size: int) -> list:
     from lumifolia.sky import load_skylight
 
     sl = load_skylight(Path(sky))
-    sl = replace(sl, sun=replace(sl.sun, irradiance=np.zeros(3)))
+    if sun_off:
+        sl = replace(sl, sun=replace(sl.sun, irradiance=np.zeros(3)))
     model = power_of_two_textures(load_plant(plant))
     baked = bake(
         single_plant_scene(model, sl),
@@ -103,3 +105,23 @@ def test_level1_sky_term_meets_the_3_percent_goal(gl_ctx, tmp_path, shared_data)
         print(plant, json.dumps(levels[1]))
         assert abs(levels[1]["luminance_ratio"] - 1) < 0.03, (plant, levels[1])
         assert abs(levels[1]["coverage_ratio"] - 1) < 0.03, (plant, levels[1])
+
+
+def test_sun_terms_of_level1_and_the_impostor(gl_ctx, tmp_path, shared_data):
+    # The sun term (the frame minus its sky term, lod check's measure) of level 1 and the
+    # impostor against level 0's: the shrub under the real noon sky, 48². Level 1's sun is
+    # scaled by level 0's seen sun light over its own (lod.sun, per sun direction), the
+    # impostor's self-shadowing is level 0's, baked per texel. Measured at 64²
+    # (docs/lod_viewer.md): level 1 1.095 -> 0.966, impostor 1.308 -> 1.001 (its billboard
+    # caster let a third more sun into the crown); at 48² level 1 0.97, impostor 1.01.
+    sky = str(shared_data / "skies" / "noon_grass_1k.hdr")
+    total = _sky_only_levels(gl_ctx, tmp_path, "shrub", sky, 48, sun_off=False)
+    sky_only = _sky_only_levels(gl_ctx, tmp_path, "shrub", sky, 48)
+    sun = [t["luminance"] - s["luminance"] for t, s in zip(total, sky_only, strict=True)]
+    ratios = [x / sun[0] for x in sun]
+    print("sun terms", np.round(ratios, 4), "sun share", sun[0] / total[0]["luminance"])
+    assert sun[0] / total[0]["luminance"] > 0.5  # the sun matters here
+    assert abs(ratios[1] - 1) < 0.05, ratios
+    assert abs(ratios[2] - 1) < 0.05, ratios
+    for lv in total[1:]:
+        assert abs(lv["luminance_ratio"] - 1) < 0.03, lv

@@ -168,12 +168,19 @@ def sun_gain_table(level0: PlantModel, level: PlantModel, cache_dir=None) -> np.
 
 
 def texel_sun_visibility(
-    model: PlantModel, center, radius: float, grid: int, res: int, sub: int = 2
-) -> np.ndarray:
+    model: PlantModel,
+    center,
+    radius: float,
+    grid: int,
+    res: int,
+    sub: int = 2,
+    return_cover: bool = False,
+):
     """(SUN_GRID², grid²·res², ) float32 per impostor view and texel (res² per view, the view
     tiles laid out as the atlas: row j·res + y, column i·res + x, returned as (S, H, W)): the
     visibility of the sun from level 0's surface that texel sees, |n·l|-weighted mean over its
-    sub² rays; texels that see nothing take 1 (never drawn)."""
+    sub² rays; texels that see nothing take 1 (never drawn). ``return_cover``: also the (H, W)
+    fraction of each texel's rays that met the surface."""
     from lumifolia.transfer.geometry import flatten
     from lumifolia.transfer.raycast import caster_for_mesh
 
@@ -207,5 +214,8 @@ def texel_sun_visibility(
         v = np.where(den > 0, num / np.maximum(den, 1e-12), 1.0)
         out[s] = v.reshape(grid, grid, res, res)
     # tiles into the atlas layout: view k = j·grid + i at rows j·res.., columns i·res..
-    tiles = out.reshape(len(dirs), grid, grid, res, res).transpose(0, 1, 3, 2, 4)
-    return tiles.reshape(len(dirs), grid * res, grid * res)
+    tiles = out.transpose(0, 1, 3, 2, 4).reshape(len(dirs), grid * res, grid * res)
+    if not return_cover:
+        return tiles
+    cover = np.bincount(flat, None, size).reshape(grid, grid, res, res) / (sub * sub)
+    return tiles, cover.transpose(0, 2, 1, 3).reshape(grid * res, grid * res)
