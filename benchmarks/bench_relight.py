@@ -40,24 +40,36 @@ import numpy as np
 
 SKIES = Path("/work/shared/data/skies")
 HOURS = ("07:00", "09:00", "11:00", "13:00", "15:00", "17:00")
+OFF_HOURS = ("07:10", "11:30", "15:50")
 DATE = "2026-06-21"
 HEIDELBERG = {"latitude": 49.41, "longitude": 8.69}
 
 
-def _skies(which: str, scene, order: int) -> list[tuple[str, object]]:
+def _where(scene) -> dict:
+    """The scene's location (its terrain's, else Heidelberg's)."""
     from lumifolia.scene.loader import terrain_location
+
+    where = terrain_location(scene.terrain) if scene.terrain is not None else None
+    return {k: where[k] for k in ("latitude", "longitude")} if where else HEIDELBERG
+
+
+def _skies(which: str, scene, order: int) -> list[tuple[str, object]]:
+    """``which``: all, captured, physical, or names/hours joined by commas; a "+off" suffix
+    adds the physical skies at OFF_HOURS (between a 20-minute day path's samples)."""
     from lumifolia.sky import load_skylight, physical_skylight
 
     out = []
+    off = which.endswith("+off")
+    which = which.removesuffix("+off")
     if which in ("all", "captured") or "," in which or "_" in which:
         files = sorted(SKIES.glob("*.hdr")) + sorted(SKIES.glob("*.exr"))
         for f in files:
             if which in ("all", "captured") or f.stem in which.split(","):
                 out.append((f.stem, load_skylight(f, sh_order=order)))
-    where = terrain_location(scene.terrain) if scene.terrain is not None else None
-    where = {k: where[k] for k in ("latitude", "longitude")} if where else HEIDELBERG
-    for h in HOURS:
-        if which in ("all", "physical") or h in which.split(",") or h == which:
+    where = _where(scene)
+    hours = HOURS + (OFF_HOURS if off else ())
+    for h in hours:
+        if which in ("all", "physical") or h in which.split(",") or h == which or h in OFF_HOURS:
             when = f"{DATE}T{h}+02:00"
             out.append((f"hosek {when}", physical_skylight(sh_order=order, when=when, **where)))
     return out
@@ -116,6 +128,31 @@ def main(argv: list[str] | None = None) -> int:
         "BakeSettings.relight bakes use); environments: clusters fitted to each sky",
     )
     ap.add_argument("--threshold", type=float, default=None)
+    ap.add_argument(
+        "--ground-columns", type=int, default=None, help="operator ground grid (default: its own)"
+    )
+    ap.add_argument("--grid-layers", type=int, default=None, help="operator crown grid layers")
+    ap.add_argument(
+        "--crown", choices=("grid", "rays"), default=None, help="crown hits: 3-D grid or rays"
+    )
+    ap.add_argument("--sun-basis", choices=("bounce", "vector"), default=None)
+    ap.add_argument(
+        "--day-path",
+        type=float,
+        default=None,
+        metavar="MINUTES",
+        help="also store the benchmark day's sun path every MINUTES (a time slider's bake)",
+    )
+    ap.add_argument(
+        "--sky-suns",
+        action="store_true",
+        help="also store the captured skies' own sun directions (a bake for those skies)",
+    )
+    ap.add_argument(
+        "--off-hours",
+        action="store_true",
+        help="also physical skies between the path's samples (07:10, 11:30, 15:50)",
+    )
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     say = lambda *x: print(*x, file=sys.stderr, flush=True)  # noqa: E731
@@ -145,6 +182,25 @@ def main(argv: list[str] | None = None) -> int:
         relightable=relightable,
     )
     t_light = time.perf_counter() - t
+    from lumifolia.envlight.operator import OperatorOptions
+    from lumifolia.envlight.sundirs import SunDirections
+
+    d = OperatorOptions()
+    opts = OperatorOptions(
+        grid_layers=a.grid_layers or d.grid_layers,
+        ground_columns=a.ground_columns or d.ground_columns,
+        sun_basis=a.sun_basis or d.sun_basis,
+        crown_rays=d.crown_rays if a.crown is None else a.crown == "rays",
+    )
+    sd = SunDirections()
+    where = _where(scene)
+    if a.day_path:
+        sd = SunDirections.along_day(
+            DATE, where["latitude"], where["longitude"], a.day_path, "+02:00"
+        )
+    if a.sky_suns:
+        suns = [[s.sun.direction] for _, s in _skies("captured", scene, a.order)]
+        sd = SunDirections.with_paths(sd.paths + tuple(suns), sd)
     t = time.perf_counter()
     rd, rcached, _, _ = build_relight(  # the sun grids: shared with the signature
         scene,
@@ -160,6 +216,8 @@ def main(argv: list[str] | None = None) -> int:
         occ=shared.get("occ"),
         members=a.members,
         grids=shared,
+        sun_directions=sd,
+        options=opts,
     )
     t_op = time.perf_counter() - t
     res = {
@@ -173,13 +231,14 @@ def main(argv: list[str] | None = None) -> int:
         "operator_stats": rd.stats,
         "operator_mb": rd.nbytes() / 2**20,
         "threshold": th,
+        "operator_options": {**opts.__dict__, "sun_directions": sd.count},
         "clustering": a.clustering,
         "signature_seconds": base.stats.get("seconds_signature"),
         "own_error_baked_sky": _errors(base.reconstructed, base.exact),
         "skies": [],
     }
     say(json.dumps({k: v for k, v in res.items() if k != "skies"}, default=float))
-    for name, sky in _skies(a.skies, scene, a.order):
+    for name, sky in _skies(a.skies + ("+off" if a.off_hours else ""), scene, a.order):
         t = time.perf_counter()
         relit = rd.environments_flat(sky)
         t_relight = time.perf_counter() - t

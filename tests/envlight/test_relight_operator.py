@@ -278,3 +278,121 @@ def test_operator_refuses_bad_members_and_too_little_memory(monkeypatch, tmp_pat
     with pytest.raises(LumifoliaError, match="relight operator"):
         cluster_operator_pass(OcclusionScene(s, scene_proxies(s), "full"), s, r.clustering, 3, 16)
     assert not list(tmp_path.glob("relight-*.npz"))
+
+
+def _direction(elev, azim):
+    e, a = np.radians(elev), np.radians(azim)
+    return np.array([np.cos(e) * np.cos(a), np.sin(e), np.cos(e) * np.sin(a)])
+
+
+def test_sun_weights_along_a_stored_path():
+    """A day's sun path stored after the rings: a sun on a sample takes that sample alone, a
+    sun between two samples their blend (its direction within a hundredth of a degree of
+    the sun's), a sun off every path the rings' blend; the path survives the cache file."""
+    sd = SunDirections.along_day("2026-06-21", 49.41, 8.69, 20.0, "+02:00")
+    (path,) = sd.paths
+    assert sd.n_grid == 57 and sd.count == 57 + len(path) and 40 < len(path) < 52
+    dirs = sd.directions()
+    assert (dirs[57:, 1] > 0).all()
+    for i in (57, 70, sd.count - 1):
+        w = sd.weights(dirs[i])
+        assert w[i] == pytest.approx(1.0) and w.sum() == pytest.approx(1.0)
+    mid = dirs[70] + dirs[71]
+    w = sd.weights(mid)
+    assert set(np.flatnonzero(w)) == {70, 71} and w.sum() == pytest.approx(1.0)
+    m = w @ dirs
+    assert np.degrees(np.arccos(m @ mid / np.linalg.norm(m) / np.linalg.norm(mid))) < 0.01
+    from lumifolia.sky import mapping
+
+    north = mapping.direction_from_azimuth_elevation(0.0, np.radians(45.0))  # never the sun's
+    assert (dirs[57:] @ north).max() < np.cos(np.radians(20))
+    w = sd.weights(north)
+    assert np.flatnonzero(w).max() < 57 and w.sum() == pytest.approx(1.0)
+    # the paths and the basis are kept by RelightData's cache file
+    from lumifolia.envlight.relight import RelightData
+
+    rd = RelightData(
+        5,
+        sd,
+        np.zeros((1, 25, 25, 3), np.float32),
+        np.zeros((1, 3 * sd.count, 25, 3), np.float32),
+        None,
+        None,
+        None,
+        np.zeros((2, 1), np.int32),
+        np.ones((2, 1), np.float32),
+        (("a", 2),),
+        {},
+        "vector",
+    )
+    back = RelightData.from_arrays(rd.to_arrays())
+    assert back.sun_directions == sd and back.sun_basis == "vector"
+
+
+def test_sun_on_a_stored_path_equals_fresh(stand):
+    """Directions stored along a path (a day's sun): a sun on a path sample is relit exactly
+    (a fresh run with a sun grid for that direction, through the bake's clusters, to 1e-4),
+    a sun between two samples 4° apart takes their blend — well within the tolerance the
+    rings' blend needs there, and closer than it."""
+    from lumifolia.envlight.operator import OperatorOptions
+    from lumifolia.envlight.prepare import build_relight, instance_positions
+
+    scene, _, cl, cache = stand
+    path = [_direction(33.0, 100.0), _direction(36.0, 108.0), _direction(39.0, 116.0)]
+    sd = SunDirections.with_paths([path])
+    kw = dict(members=100, grid_columns=MAX_COLUMNS, use_cache=False)
+    args = (scene, scene_proxies(scene), cl, instance_positions(scene), ORDER, DIRS)
+    args += (choose_mode(scene), 8, cache)
+    fine = OperatorOptions(path_grid=(MAX_COLUMNS, 16, MAX_COLUMNS))
+    rd, *_ = build_relight(*args, sun_directions=sd, options=fine, **kw)
+    rings, *_ = build_relight(*args, **kw)
+    assert rd.sun_lo.shape[1] == 57 + 3
+    for d, exact in ((path[0], True), (path[2], True), (path[0] + path[1], False)):
+        sun = replace(scene.sky.sun, direction=(d / np.linalg.norm(d)).astype(np.float32))
+        _, want = _through(_fresh(scene, scene.sky.sh, sun), cl, rd)
+        relit = rd.environments_flat(replace(scene.sky, sun=sun))
+        by_rings = _irr_err(rings.environments_flat(replace(scene.sky, sun=sun)), want)
+        if exact:
+            np.testing.assert_allclose(relit, want, rtol=1e-4, atol=1e-4 * np.abs(want).max())
+        else:
+            err = _irr_err(relit, want)
+            assert err.mean() < 0.005 and err.max() < 0.01, (err.mean(), err.max())
+            assert err.mean() < 0.5 * by_rings.mean()
+        assert by_rings.mean() > 0.003  # the rings alone are further off: a real test
+
+
+def test_sun_basis_vector_applies_the_new_cosine(tmp_path):
+    """Open flat ground (albedo ρ) and three plants far apart under a sun alone: storing each
+    direction's bounce with the cosine factored out ("vector") gives back the bounce at a
+    stored direction (1e-4), and between the rings 50° and 70° the downward irradiance
+    ρ E sin(elevation) (less the plant's own shadow) closer than blending the bounces."""
+    from lumifolia.envlight.operator import OperatorOptions
+    from lumifolia.envlight.prepare import build_relight
+    from lumifolia.sky.types import Sun
+
+    rho, e = 0.3, 10.0
+    xz = np.array([[0.0, 0.0], [40.0, 0.0], [0.0, 40.0]])
+    s = flat_scene(xz, leaf_ball(n_leaves=60), size=400.0, spacing=20.0, ground_albedo=rho)
+
+    def sky(d):
+        sun = Sun(np.asarray(d, np.float32), np.full(3, e, np.float32), 0.0047, 6.9e-5)
+        return replace(uniform_sky(0.0, 5), sun=sun)
+
+    stored = SunDirections().directions()[4 * 8 + 1]
+    s = replace(s, sky=sky(stored))
+    r = prepare_scene_lighting(s, 5, n_dirs=128, cache_dir=tmp_path, progress=False)
+    args = (s, scene_proxies(s), r.clustering, r.positions, 5, 128, r.mode, 8, tmp_path)
+    vec, *_ = build_relight(*args, options=OperatorOptions(sun_basis="vector"), use_cache=False)
+    bounce, *_ = build_relight(*args, use_cache=False)
+    assert vec.sun_lo.shape[1] == 3 * bounce.sun_lo.shape[1]
+    a, b = vec.environments_flat(s.sky), bounce.environments_flat(s.sky)
+    np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-4 * np.abs(b).max())
+    d = _direction(60.0, 20.0)
+    fresh = local_environments_flat(
+        replace(s, sky=sky(d)), scene_proxies(s), 5, 128, choose_mode(s), progress=False
+    )
+    down = irradiance_features(fresh.astype(np.float64))[:, 3]
+    assert np.allclose(down, rho * e * np.sin(np.radians(60.0)), rtol=0.1)  # own shadow < 10 %
+    err_v = _irr_err(vec.environments_flat(sky(d)), fresh)
+    err_b = _irr_err(bounce.environments_flat(sky(d)), fresh)
+    assert err_v.mean() < 0.75 * err_b.mean(), (err_v.mean(), err_b.mean())

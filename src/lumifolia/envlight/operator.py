@@ -31,6 +31,7 @@ from __future__ import annotations
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -52,11 +53,34 @@ GRID_LAYERS = 8
 # the ground-level grid: 65k columns (the bake's has up to 250k; docs/relight.md: on the
 # meadow under a strong sun the coarse grid alone is 5.5 % off a fine one, with this 2.8 %)
 GROUND_COLUMNS = 65_536
+# the grids of the stored paths' directions (a day's sun, a captured sky's): (crown
+# columns, layers, ground columns) — finer than the rings', as there are fewer of them and
+# a sun on a path is not blended away from them (docs/relight.md)
+PATH_GRID = (GRID_COLUMNS, GRID_LAYERS, GROUND_COLUMNS)
 # docs/relight.md: 2 → 4 → all members per cluster took the meadow's error from 1.25 % to
 # 0.64 % to 0.28 % (mean, the baked sky); 8 keeps the pass under one lighting run at 100k.
 DEFAULT_MEMBERS = 8
 IRR_N2 = 9  # the bounce uses the sky's irradiance from bands l ≤ 2 (local.py)
 _FLOATS_PER_CHUNK = 1 << 22  # rays × channels held by one march (16 MB of float32)
+# what is stored per sun direction: "bounce", the unit sun's bounce (3 colours), or
+# "vector", the bounce with the cosine factored out (3 axes × 3 colours: the new sun's exact
+# cosine is applied when relighting, only the shadows are blended; docs/relight.md)
+SUN_BASES = ("bounce", "vector")
+
+
+@dataclass(frozen=True)
+class OperatorOptions:
+    """How the operator pass resolves the sun (defaults: what docs/relight.md chose).
+
+    grid_layers: layers of the crown-hit grid (its columns are ``grid_columns``);
+    ground_columns: columns of the ground-level grid; sun_basis: ``SUN_BASES``;
+    crown_rays: crown hits trace a shadow ray per stored direction instead of the grid."""
+
+    grid_layers: int = GRID_LAYERS
+    ground_columns: int = GROUND_COLUMNS
+    sun_basis: str = "bounce"
+    crown_rays: bool = False
+    path_grid: tuple[int, int, int] = PATH_GRID
 
 
 def representatives(
@@ -79,14 +103,37 @@ def representatives(
 class _Shader:
     """Vector-valued shading: the hit's part of every operator column (see module doc)."""
 
-    def __init__(self, n_esc: int, grids, sun_dirs: np.ndarray):
+    def __init__(
+        self,
+        n_esc: int,
+        grids,
+        sun_dirs: np.ndarray,
+        sun_basis: str = "bounce",
+        occ: OcclusionScene | None = None,
+    ):
         self.n_esc = n_esc
-        (self.grid, self.values), (self.ground, self.ground_values) = grids
+        # groups of directions sharing grid geometries: [(slice of sun_dirs, (crown grid,
+        # values), (ground grid, values))] — the rings', and the stored paths' (finer)
+        self.groups = grids
         self.sun_dirs = sun_dirs
+        self.sun_basis = sun_basis
+        self.occ = occ  # given: crown hits trace a shadow ray per direction (no 3-D grid)
         self.a_hat = sh.expand_bands(sh.clamped_cosine_bands(3))
         parity = np.array([1, -1, -1, -1, 1, 1, 1, 1, 1], np.float64)  # Y(−n) = (−1)^l Y(n)
         self.parity = parity
-        self.width = n_esc + IRR_N2 * 3 + 3 * len(sun_dirs)
+        self.width = n_esc + IRR_N2 * 3 + sun_channels(len(sun_dirs), sun_basis)
+        self.shadow_rays = 0
+
+    def _crown_visibility(self, p: np.ndarray) -> np.ndarray:
+        """(H, S) transmittance towards every stored sun from crown hits, one ray each."""
+        h, ns = len(p), len(self.sun_dirs)
+        o = np.repeat(p.astype(np.float32), ns, axis=0)
+        d = np.tile(self.sun_dirs.astype(np.float32), (h, 1))
+        t = self.occ.march(
+            o, d, np.full(h * ns, -1, np.int64), np.ones((h * ns, 1), np.float32), None
+        )
+        self.shadow_rays += h * ns
+        return t[:, 0].reshape(h, ns).astype(np.float64)
 
     def __call__(self, s: Surface) -> np.ndarray:
         n = s.normal.astype(np.float64)
@@ -105,16 +152,37 @@ class _Shader:
         if len(self.sun_dirs):
             vis = np.empty((h, len(self.sun_dirs)))
             t = s.terrain
-            if (~t).any():
-                vis[~t] = self.grid.lookup_many(self.values, s.point[~t]).T  # (H, S)
-            if t.any():
-                vis[t] = self.ground.lookup_many(self.ground_values, s.point[t]).T
+            if (~t).any() and self.occ is not None:
+                vis[~t] = self._crown_visibility(s.point[~t])
+            for sl, (grid, values), (ground, gvalues) in self.groups:
+                if (~t).any() and self.occ is None:
+                    vis[~t, sl] = grid.lookup_many(values, s.point[~t]).T  # (H, S)
+                if t.any():
+                    vis[t, sl] = ground.lookup_many(gvalues, s.point[t]).T
             cs = n @ self.sun_dirs.T
-            front = np.maximum(cs, 0.0) * vis
-            behind = np.maximum(-cs, 0.0) * vis * has_t[:, None]
-            sun = rho[:, None, :] * front[:, :, None] + tau[:, None, :] * behind[:, :, None]
+            if self.sun_basis == "vector":
+                # the cosine factored out: per direction T_q (ρ n [n·s_q > 0] − τ n [n·s_q < 0])
+                # / π per axis, so relighting applies the new sun's own cosine (V_q · s) and
+                # blends only the shadows; at s = s_q it is the bounce exactly
+                fw = (cs > 0) * vis
+                bw = (cs < 0) * vis * has_t[:, None]
+                sun = (
+                    rho[:, None, None, :] * (fw[:, :, None] * n[:, None, :])[..., None]
+                    - tau[:, None, None, :] * (bw[:, :, None] * n[:, None, :])[..., None]
+                )  # (H, S, 3 axes, 3 colours)
+            else:
+                front = np.maximum(cs, 0.0) * vis
+                behind = np.maximum(-cs, 0.0) * vis * has_t[:, None]
+                sun = rho[:, None, :] * front[:, :, None] + tau[:, None, :] * behind[:, :, None]
             out[:, self.n_esc + 27 :] = (sun / np.pi).reshape(h, -1)
         return out
+
+
+def sun_channels(n_dirs: int, sun_basis: str = "bounce") -> int:
+    """March channels of the sun part: 3 colours per direction, × 3 axes for "vector"."""
+    if sun_basis not in SUN_BASES:
+        raise LumifoliaError(f"relight sun basis {sun_basis!r}: one of {', '.join(SUN_BASES)}")
+    return 3 * n_dirs * (3 if sun_basis == "vector" else 1)
 
 
 def sun_grids(
@@ -147,19 +215,28 @@ def cluster_operator_pass(
     threads: int | None = None,
     progress: bool = False,
     grids: dict | None = None,
+    sun_basis: str = "bounce",
+    crown_rays: bool = False,
+    path_grid: tuple[int, int, int] | None = None,
 ) -> dict:
     """Per-cluster operators in the layout of :class:`lumifolia.envlight.relight.RelightData`
     (``sky_lo``, ``sun_lo``, ``sky_hi``, ``sun_hi``) plus numbers for the report.
     ``grids``: a dict holding the sun grids already built for this geometry (the clustering
-    signature's, envlight/signature.py ``stored_grids``), used when the settings match."""
+    signature's, envlight/signature.py ``stored_grids``), used when the settings match.
+    ``sun_basis``: what is stored per sun direction (``SUN_BASES``); ``crown_rays``: crown
+    hits trace one shadow ray per stored direction instead of the coarse 3-D grid;
+    ``path_grid``: (columns, layers, ground columns) of the stored paths' grids (default
+    ``PATH_GRID``)."""
     from tqdm import tqdm
 
     t0 = time.perf_counter()
+    path_grid = path_grid or PATH_GRID
     sd = sun_directions or SunDirections()
     sdirs = sd.directions()
     n2 = order * order
     n_in = max(n2, IRR_N2)
-    w = n2 + IRR_N2 * 3 + 3 * len(sdirs)  # the shader's channels (see _Shader)
+    nsun = sun_channels(len(sdirs), sun_basis)
+    w = n2 + IRR_N2 * 3 + nsun  # the shader's channels (see _Shader)
     c = clustering.n_clusters
     if isinstance(members, bool) or int(members) != members or members < 1:
         raise LumifoliaError(f"relight members per cluster {members!r}: must be an integer ≥ 1")
@@ -168,18 +245,28 @@ def cluster_operator_pass(
     threads = threads or min(os.cpu_count() or 1, 8)
     # accumulators (float64) + the result (float32) + the marches in flight (rays × channels,
     # about three copies each: escape rows, radiance, shading) — refused up front if too big
-    need = (c * (n2 - rows_hi) + ch * rows_hi) * (w * 8 + (n_in + len(sdirs)) * 3 * 4)
+    need = (c * (n2 - rows_hi) + ch * rows_hi) * (w * 8 + (n_in * 3 + nsun) * 4)
     need += threads * 3 * 4 * _FLOATS_PER_CHUNK
     check_memory(need, f"relight operator ({c} clusters, {len(sdirs)} sun directions)")
     from lumifolia.envlight.signature import stored_grids  # it imports this module
 
+    rings = SunDirections(sd.elevations, sd.n_azimuth, (), sd.path_tolerance)
+    rdirs = rings.directions()
     if (grid_columns, grid_layers, ground_columns) == (GRID_COLUMNS, GRID_LAYERS, GROUND_COLUMNS):
-        (grid, values), ground = stored_grids(occ, scene, sd, grids)
+        (grid, values), ground = stored_grids(occ, scene, rings, grids)  # the signature's
     else:
-        grid, values = sun_grids(occ, scene, sdirs, grid_columns, grid_layers)
-        ground = sun_grids(occ, scene, sdirs, ground_columns, 1)
+        grid, values = (
+            (None, None) if crown_rays else sun_grids(occ, scene, rdirs, grid_columns, grid_layers)
+        )
+        ground = sun_grids(occ, scene, rdirs, ground_columns, 1)
+    groups = [(slice(0, len(rdirs)), (grid, values), ground)]
+    if len(sdirs) > len(rdirs):  # the stored paths' directions: their own (finer) grids
+        pdirs = sdirs[len(rdirs) :]
+        pc, pl, pg = path_grid
+        pgrid = (None, None) if crown_rays else sun_grids(occ, scene, pdirs, pc, pl)
+        groups.append((slice(len(rdirs), len(sdirs)), pgrid, sun_grids(occ, scene, pdirs, pg, 1)))
     t_grid = time.perf_counter() - t0
-    shader = _Shader(n2, ((grid, values), ground), sdirs)
+    shader = _Shader(n2, groups, sdirs, sun_basis, occ if crown_rays else None)
     assert shader.width == w
     k = n_dirs
     dirs = fibonacci_sphere(k)
@@ -238,7 +325,8 @@ def cluster_operator_pass(
         sky = np.zeros((len(acc), rows, n_in, 3), np.float32)
         sky[:, :, :n2, :] = acc[:, :, :n2, None]
         sky[:, :, :IRR_N2, :] += acc[:, :, n2 : n2 + 27].reshape(len(acc), rows, IRR_N2, 3)
-        sun = acc[:, :, n2 + 27 :].reshape(len(acc), rows, len(sdirs), 3)
+        # (M, rows, S', 3) → (M, S', rows, 3); S' = S, or 3 S (direction-major, then axis)
+        sun = acc[:, :, n2 + 27 :].reshape(len(acc), rows, nsun // 3, 3)
         return sky, np.ascontiguousarray(sun.transpose(0, 2, 1, 3), dtype=np.float32)
 
     sky_lo, sun_lo = split(acc_lo)
@@ -249,9 +337,14 @@ def cluster_operator_pass(
         "representatives": int(len(ids)),
         "members_per_cluster": int(members),
         "sun_directions": int(len(sdirs)),
+        "sun_basis": sun_basis,
+        "crown_shadow_rays": int(shader.shadow_rays) if crown_rays else None,
+        "path_grid": list(path_grid) if len(groups) > 1 else None,
         "sun_grid_columns": int(grid.nx * grid.nz) if grid is not None else 0,
         "sun_grid_layers": int(grid.nl) if grid is not None else 0,
-        "sun_ground_grid_columns": int(ground[0].nx * ground[0].nz) if grid is not None else 0,
+        "sun_ground_grid_columns": (
+            int(ground[0].nx * ground[0].nz) if ground[0] is not None else 0
+        ),
         "seconds_sun_grids": t_grid,
         "seconds": time.perf_counter() - t0,
     }

@@ -24,7 +24,12 @@ from lumifolia.envlight.ground import terrain_transfer_with
 from lumifolia.envlight.interpolate import interpolate_environments, interpolation_weights
 from lumifolia.envlight.local import local_environments_flat, split_by_species
 from lumifolia.envlight.metrics import irradiance_features, irradiance_rel_error, sh_rel_error
-from lumifolia.envlight.operator import DEFAULT_MEMBERS, GRID_COLUMNS, cluster_operator_pass
+from lumifolia.envlight.operator import (
+    DEFAULT_MEMBERS,
+    GRID_COLUMNS,
+    OperatorOptions,
+    cluster_operator_pass,
+)
 from lumifolia.envlight.proxies import CrownProxy, build_proxy
 from lumifolia.envlight.relight import RelightData
 from lumifolia.envlight.signature import SIGNATURE_VERSION, compute_signature, n_groups
@@ -444,6 +449,7 @@ def scene_lighting_part(
     sun_directions: SunDirections | None = None,
     grid_columns: int = GRID_COLUMNS,
     relightable: bool | None = None,
+    options: OperatorOptions | None = None,
 ) -> LightingPart:
     """The bake's lighting part: interpolated environments, stats, cache state and files,
     and (``relight``) the relighting operator (envlight/operator.py; its own cache file).
@@ -483,6 +489,7 @@ def scene_lighting_part(
         "members": relight_members,
         "sun_directions": sun_directions or SunDirections(),
         "grid_columns": grid_columns,
+        "options": options,
     }
     data = load_npz_or_heal(path, "interpolated-lighting cache") if use_cache else None
     if data is not None and _valid(data, key, ("env", "stats"), path):
@@ -595,6 +602,7 @@ def build_relight(
     sun_directions: SunDirections | None = None,
     grid_columns: int = GRID_COLUMNS,
     grids: dict | None = None,
+    options: OperatorOptions | None = None,
 ) -> tuple[RelightData, bool, Path, str]:
     """The relighting operator of a clustered bake: (data, whether from the cache, its file,
     the clustering's digest). The file's key (:func:`relight_key`) holds the geometry, the
@@ -607,7 +615,10 @@ def build_relight(
         h.add_array(np.asarray(clustering.high_of_cluster, np.int64))
         h.add_json(clustering.low_order)
     digest = h.hexdigest()
-    key = relight_key(scene, proxies, order, n_dirs, mode, k, digest, members, sd, grid_columns)
+    opts = options or OperatorOptions()
+    key = relight_key(
+        scene, proxies, order, n_dirs, mode, k, digest, members, sd, grid_columns, opts
+    )
     path = Path(root) / f"relight-{key[:32]}.npz"
     if use_cache:
         rd = _load_relight(path, key)
@@ -623,8 +634,13 @@ def build_relight(
         members=members,
         sun_directions=sd,
         grid_columns=grid_columns,
+        grid_layers=opts.grid_layers,
+        ground_columns=opts.ground_columns,
         progress=progress,
         grids=grids,
+        sun_basis=opts.sun_basis,
+        crown_rays=opts.crown_rays,
+        path_grid=opts.path_grid,
     )
     rd = RelightData(
         order=order,
@@ -640,6 +656,7 @@ def build_relight(
         weights=w,
         species=tuple((ps.name, int(ps.count)) for ps in scene.species),
         stats={**op["stats"], "clusters": clustering.n_clusters},
+        sun_basis=opts.sun_basis,
     )
     rd.stats["bytes"] = rd.nbytes()
     if use_cache:
@@ -658,10 +675,12 @@ def relight_key(
     members: int = DEFAULT_MEMBERS,
     sun_directions: SunDirections | None = None,
     grid_columns: int = GRID_COLUMNS,
+    options: OperatorOptions | None = None,
 ) -> str:
     """The operator file's key: geometry (not the sky), settings, and the clustering's
     digest (labels, interpolation tables; kept in the lighting cache entry)."""
     sd = sun_directions or SunDirections()
+    opts = options or OperatorOptions()
     rs = {
         "version": RELIGHT_VERSION,
         "order": order,
@@ -671,7 +690,14 @@ def relight_key(
         "members": members,
         "elevations": list(sd.elevations),
         "n_azimuth": sd.n_azimuth,
+        "paths": [[list(v) for v in p] for p in sd.paths],
+        "path_tolerance": sd.path_tolerance,
         "grid_columns": grid_columns,
+        "grid_layers": opts.grid_layers,
+        "ground_columns": opts.ground_columns,
+        "sun_basis": opts.sun_basis,
+        "crown_rays": opts.crown_rays,
+        "path_grid": list(opts.path_grid) if sd.paths else None,
         "clustering": cluster_digest,
     }
     return scene_hash(scene, proxies, rs, sky=False)

@@ -177,7 +177,9 @@ class RelightData:
     order: the environments' SH order (n² rows); inputs are the sky's first n_in =
     max(n², 9) coefficients (the bounce needs bands l ≤ 2 even at order 2).
     sky_lo (C, r, n_in, 3): rows < r of every fine cluster's map, as a linear map of the sky;
-    sun_lo (C, S, r, 3): those rows under a unit sun from each of ``sun_directions``;
+    sun_lo (C, S, r, 3): those rows under a unit sun from each of ``sun_directions``
+    (``sun_basis`` "vector": (C, 3 S, r, 3), per direction the rows with the sun's cosine
+    factored out, one entry per axis x, y, z — relit with the new sun's exact cosine);
     sky_hi (H, n² − r, n_in, 3), sun_hi (H, S, n² − r, 3): the remaining rows per coarse
     high-band cluster, cluster c using ``high_of_cluster[c]`` (None without the mixed-order
     store, then r = n²);
@@ -197,6 +199,8 @@ class RelightData:
     weights: np.ndarray
     species: tuple[tuple[str, int], ...]
     stats: dict
+    sun_basis: str = "bounce"
+    sun_rotation: bool = False
 
     @property
     def n_clusters(self) -> int:
@@ -217,8 +221,10 @@ class RelightData:
         hi = None
         if self.sky_hi is not None:
             hi = self._sky_product("sky_hi", L)
-        if sun is not None:
-            w = self.sun_directions.weights(sun.direction)
+        if sun is not None and self.sun_rotation:
+            self._add_rotated_sun(maps, hi, sun)
+        elif sun is not None:
+            w = self._sun_weights(sun.direction)
             e = np.asarray(sun.irradiance, np.float64)[:3]
             for q in np.flatnonzero(w):
                 maps += self.sun_lo[:, q] * (w[q] * e)
@@ -227,6 +233,63 @@ class RelightData:
         if hi is not None:
             maps = np.concatenate([maps, hi[self.high_of_cluster]], axis=1)
         return maps.astype(np.float32)
+
+    def _add_rotated_sun(self, maps: np.ndarray, hi: np.ndarray | None, sun) -> None:
+        """The sun's part with each stored direction's bounce turned about the vertical to
+        the sun's azimuth before blending (``sun_rotation``): a plant's own shadow and the
+        lit side of its neighbours turn with the sun, where a plain blend of two directions
+        45° apart in azimuth puts two half shadows (docs/relight.md). Exact at a stored
+        direction (no turn); the zenith is not turned."""
+        from lumifolia import sh
+
+        d = np.asarray(sun.direction, np.float64)
+        d = d / np.linalg.norm(d)
+        sd = self.sun_directions
+        w = sd.weights(d, scale_low=self.sun_basis != "vector")
+        e = np.asarray(sun.irradiance, np.float64)[:3]
+        dirs = sd.directions_cache()
+        phi = np.arctan2(d[2], d[0])
+        r = maps.shape[1]
+        n2 = self.order * self.order
+        for q in np.flatnonzero(w):
+            horiz = np.hypot(dirs[q, 0], dirs[q, 2])
+            delta = phi - np.arctan2(dirs[q, 2], dirs[q, 0]) if horiz > 1e-6 else 0.0
+            c, sn = np.cos(delta), np.sin(delta)
+            rot = np.array([[c, 0.0, -sn], [0.0, 1.0, 0.0], [sn, 0.0, c]])
+            if self.sun_basis == "vector":  # the sun turned back into q's frame, per axis
+                back = rot.T @ d
+                lo = np.einsum("x,mxrc->mrc", back, self.sun_lo[:, 3 * q : 3 * q + 3])
+                hb = (
+                    None
+                    if hi is None
+                    else np.einsum("x,mxrc->mrc", back, self.sun_hi[:, 3 * q : 3 * q + 3])
+                )
+            else:
+                lo = self.sun_lo[:, q]
+                hb = None if hi is None else self.sun_hi[:, q]
+            f = (w[q] * e).astype(np.float32)
+            if abs(delta) < 1e-9:
+                maps += lo * f
+                if hi is not None:
+                    hi += hb * f
+                continue
+            m = sh.rotation_matrix(rot, self.order).astype(np.float32)
+            maps += np.einsum("ab,mbc->mac", m[:r, :r], lo) * f
+            if hi is not None:
+                hi += np.einsum("ab,mbc->mac", m[r:n2, r:n2], hb) * f
+
+    def _sun_weights(self, direction) -> np.ndarray:
+        """Weights of the stored sun entries (``sun_lo``'s axis 1) for a sun towards
+        ``direction``: the blend of stored directions, or for the "vector" basis (each
+        direction's bounce with the cosine factored out, per axis) the blend times the new
+        sun's own direction — so the cosine is exact and only the shadows are blended (no
+        sin-ratio scaling below the lowest ring: the cosine carries it)."""
+        if self.sun_basis != "vector":
+            return self.sun_directions.weights(direction)
+        d = np.asarray(direction, np.float64)
+        d = d / np.linalg.norm(d)
+        w = self.sun_directions.weights(d, scale_low=False)
+        return (w[:, None] * d[None, :]).ravel()
 
     def _sky_product(self, name: str, L: np.ndarray) -> np.ndarray:
         """(M, r, 3) = Σ_j op[m, r, j, c] L[j, c]: per channel one matrix-vector product on
@@ -285,8 +348,12 @@ class RelightData:
             "order": self.order,
             "elevations": list(self.sun_directions.elevations),
             "n_azimuth": self.sun_directions.n_azimuth,
+            "paths": [[list(v) for v in p] for p in self.sun_directions.paths],
+            "path_tolerance": self.sun_directions.path_tolerance,
             "species": [list(x) for x in self.species],
             "stats": self.stats,
+            "sun_basis": self.sun_basis,
+            "sun_rotation": self.sun_rotation,
         }
         out = {
             "sky_lo": self.sky_lo,
@@ -304,7 +371,12 @@ class RelightData:
         meta = json.loads(str(data["meta"]))
         return cls(
             order=int(meta["order"]),
-            sun_directions=SunDirections(tuple(meta["elevations"]), int(meta["n_azimuth"])),
+            sun_directions=SunDirections(
+                tuple(meta["elevations"]),
+                int(meta["n_azimuth"]),
+                tuple(tuple(tuple(float(x) for x in v) for v in p) for p in meta.get("paths", [])),
+                float(meta.get("path_tolerance", SunDirections.path_tolerance)),
+            ),
             sky_lo=data["sky_lo"],
             sun_lo=data["sun_lo"],
             sky_hi=data.get("sky_hi"),
@@ -314,4 +386,6 @@ class RelightData:
             weights=data["weights"],
             species=tuple((str(a), int(b)) for a, b in meta["species"]),
             stats=dict(meta["stats"]),
+            sun_basis=str(meta.get("sun_basis", "bounce")),
+            sun_rotation=bool(meta.get("sun_rotation", False)),
         )
