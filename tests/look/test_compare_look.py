@@ -47,3 +47,18 @@ def test_the_reference_scene_export_has_no_medium():
     src = "\n".join(p.read_text() for p in Path(ref.__file__).parent.glob("*.py"))
     assert "homogeneous" not in src and "heterogeneous" not in src
     assert "'medium'" not in src and '"medium"' not in src
+
+
+def test_compare_tone_maps_both_images_through_the_display_transform():
+    """Issue 14 item 1: `lumifolia compare` tone-maps both images the same way, through the
+    renderer's display transform (not a copy of the old ACES fit)."""
+    from lumifolia.reference.metrics import tonemap_ldr
+    from lumifolia.render.tonemap import tonemap
+
+    rng = np.random.default_rng(3)
+    img = rng.lognormal(-1.5, 1.5, (16, 16, 3)).astype(np.float32)
+    for display in (None, "neutral", "agx", "aces"):
+        np.testing.assert_array_equal(
+            tonemap_ldr(img, 0.7, display), tonemap(img, exposure=0.7, display=display)
+        )
+    assert not np.allclose(tonemap_ldr(img, 0.7), tonemap(img, exposure=0.7, display="aces"))
