@@ -46,6 +46,10 @@ class BakeSettings:
         slider turn it on.
     relight_members: instances per cluster that represent it in the operator's ray pass
         (a cluster of at most this many is exact; docs/relight.md measures the error).
+    relight_suns: sun directions the operator stores besides its rings, as paths
+        (sequences of unit vectors: ``envlight.sundirs.SunDirections.along_day(...).paths``
+        for a day's sun, or one captured sky's sun); a sun on a path is relit from them
+        instead of the rings' blend (docs/relight.md).
     """
 
     sh_order: int = 5
@@ -58,6 +62,7 @@ class BakeSettings:
     impostor_px: int = 128
     relight: bool = False
     relight_members: int = 8
+    relight_suns: tuple = ()
 
     @classmethod
     def draft(cls, **changes) -> BakeSettings:

@@ -131,6 +131,36 @@ def test_relightable_bakes_share_clusters_relit_equals_fresh(
         assert np.abs(out.env_sh[k] - b.env_sh[k]).max() > 0.05 * scale
 
 
+def test_bake_with_a_day_path_relights_its_hours_exactly(stand_sunny, shared_data, tmp_path):
+    """BakeSettings.relight_suns: a bake that stores a day's sun path (every 20 minutes, 21
+    June at Heidelberg) relights that day's 09:00 sun — on the path, between the rings —
+    to the fresh bake under it to 1e-4 (same clusters: the signature ignores the paths),
+    where the rings' blend alone is further off; the path's directions are in the cache key."""
+    from lumifolia.envlight.sundirs import SunDirections
+    from lumifolia.sky import physical_skylight
+
+    b, _ = stand_sunny
+    day = SunDirections.along_day("2026-06-21", 49.41, 8.69, 20.0, "+02:00")
+    settings = replace(b.settings, relight_suns=day.paths)
+    pathed = bake(b.scene, settings, cache_dir=tmp_path)
+    assert pathed.relight.sun_directions.count == 57 + len(day.paths[0])
+    sky = physical_skylight(
+        sh_order=3, when="2026-06-21T09:00+02:00", latitude=49.41, longitude=8.69
+    )
+    w = pathed.relight.sun_directions.weights(sky.sun.direction)
+    assert w[:57].sum() == 0 and w.max() == pytest.approx(1.0)  # on a path sample
+    fresh = bake(replace(b.scene, sky=sky), b.settings, cache_dir=tmp_path / "fresh")
+    assert np.array_equal(fresh.relight.weights, pathed.relight.weights)
+    out = relight(pathed, sky)
+    rings = relight(b, sky)
+    scale = max(np.abs(v).max() for v in fresh.env_sh.values())
+    off = 0.0
+    for k in b.env_sh:
+        np.testing.assert_allclose(out.env_sh[k], fresh.env_sh[k], rtol=1e-4, atol=1e-4 * scale)
+        off = max(off, np.abs(rings.env_sh[k] - fresh.env_sh[k]).max() / scale)
+    assert off > 1e-3
+
+
 def _err(a, b):
     return irradiance_rel_error(irradiance_features(a), irradiance_features(b))
 

@@ -12,6 +12,7 @@ import numpy as np
 from lumifolia.baked import BakeSettings
 from lumifolia.envlight.prepare import compute_terrain_transfer, scene_lighting_part
 from lumifolia.envlight.relight import RelightData
+from lumifolia.envlight.sundirs import SunDirections
 from lumifolia.lod.levels import mesh_levels
 from lumifolia.plants.model import PlantModel
 from lumifolia.scene.types import Scene
@@ -114,6 +115,7 @@ def bake_lighting(
         relight=settings.relight and operator,
         relight_members=settings.relight_members,
         relightable=settings.relight,
+        sun_directions=SunDirections.for_settings(settings.relight_suns),
     )
     stats = dict(r.stats)
     if r.relight is not None:
@@ -165,6 +167,7 @@ def bake_relight(
         Path(cache_dir),
         progress,
         members=settings.relight_members,
+        sun_directions=SunDirections.for_settings(settings.relight_suns),
     )
     return rd
 

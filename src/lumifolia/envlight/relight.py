@@ -200,7 +200,6 @@ class RelightData:
     species: tuple[tuple[str, int], ...]
     stats: dict
     sun_basis: str = "bounce"
-    sun_rotation: bool = False
 
     @property
     def n_clusters(self) -> int:
@@ -221,9 +220,7 @@ class RelightData:
         hi = None
         if self.sky_hi is not None:
             hi = self._sky_product("sky_hi", L)
-        if sun is not None and self.sun_rotation:
-            self._add_rotated_sun(maps, hi, sun)
-        elif sun is not None:
+        if sun is not None:
             w = self._sun_weights(sun.direction)
             e = np.asarray(sun.irradiance, np.float64)[:3]
             for q in np.flatnonzero(w):
@@ -233,50 +230,6 @@ class RelightData:
         if hi is not None:
             maps = np.concatenate([maps, hi[self.high_of_cluster]], axis=1)
         return maps.astype(np.float32)
-
-    def _add_rotated_sun(self, maps: np.ndarray, hi: np.ndarray | None, sun) -> None:
-        """The sun's part with each stored direction's bounce turned about the vertical to
-        the sun's azimuth before blending (``sun_rotation``): a plant's own shadow and the
-        lit side of its neighbours turn with the sun, where a plain blend of two directions
-        45° apart in azimuth puts two half shadows (docs/relight.md). Exact at a stored
-        direction (no turn); the zenith is not turned."""
-        from lumifolia import sh
-
-        d = np.asarray(sun.direction, np.float64)
-        d = d / np.linalg.norm(d)
-        sd = self.sun_directions
-        w = sd.weights(d, scale_low=self.sun_basis != "vector")
-        e = np.asarray(sun.irradiance, np.float64)[:3]
-        dirs = sd.directions_cache()
-        phi = np.arctan2(d[2], d[0])
-        r = maps.shape[1]
-        n2 = self.order * self.order
-        for q in np.flatnonzero(w):
-            horiz = np.hypot(dirs[q, 0], dirs[q, 2])
-            delta = phi - np.arctan2(dirs[q, 2], dirs[q, 0]) if horiz > 1e-6 else 0.0
-            c, sn = np.cos(delta), np.sin(delta)
-            rot = np.array([[c, 0.0, -sn], [0.0, 1.0, 0.0], [sn, 0.0, c]])
-            if self.sun_basis == "vector":  # the sun turned back into q's frame, per axis
-                back = rot.T @ d
-                lo = np.einsum("x,mxrc->mrc", back, self.sun_lo[:, 3 * q : 3 * q + 3])
-                hb = (
-                    None
-                    if hi is None
-                    else np.einsum("x,mxrc->mrc", back, self.sun_hi[:, 3 * q : 3 * q + 3])
-                )
-            else:
-                lo = self.sun_lo[:, q]
-                hb = None if hi is None else self.sun_hi[:, q]
-            f = (w[q] * e).astype(np.float32)
-            if abs(delta) < 1e-9:
-                maps += lo * f
-                if hi is not None:
-                    hi += hb * f
-                continue
-            m = sh.rotation_matrix(rot, self.order).astype(np.float32)
-            maps += np.einsum("ab,mbc->mac", m[:r, :r], lo) * f
-            if hi is not None:
-                hi += np.einsum("ab,mbc->mac", m[r:n2, r:n2], hb) * f
 
     def _sun_weights(self, direction) -> np.ndarray:
         """Weights of the stored sun entries (``sun_lo``'s axis 1) for a sun towards
@@ -353,7 +306,6 @@ class RelightData:
             "species": [list(x) for x in self.species],
             "stats": self.stats,
             "sun_basis": self.sun_basis,
-            "sun_rotation": self.sun_rotation,
         }
         out = {
             "sky_lo": self.sky_lo,
@@ -387,5 +339,4 @@ class RelightData:
             species=tuple((str(a), int(b)) for a, b in meta["species"]),
             stats=dict(meta["stats"]),
             sun_basis=str(meta.get("sun_basis", "bounce")),
-            sun_rotation=bool(meta.get("sun_rotation", False)),
         )

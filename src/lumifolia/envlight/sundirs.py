@@ -66,6 +66,11 @@ class SunDirections:
         return cls(base.elevations, base.n_azimuth, tuple(out), base.path_tolerance)
 
     @classmethod
+    def for_settings(cls, paths) -> SunDirections | None:
+        """The bake's stored directions for ``BakeSettings.relight_suns`` (None: the rings)."""
+        return cls.with_paths(paths) if paths else None
+
+    @classmethod
     def along_day(
         cls,
         date: str,
