@@ -137,6 +137,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--sun-basis", choices=("bounce", "vector"), default=None)
     ap.add_argument(
+        "--path-grid",
+        default=None,
+        metavar="C,L,G",
+        help="the stored paths' grids: crown columns, layers, ground columns",
+    )
+    ap.add_argument(
         "--day-path",
         type=float,
         default=None,
@@ -191,6 +197,7 @@ def main(argv: list[str] | None = None) -> int:
         ground_columns=a.ground_columns or d.ground_columns,
         sun_basis=a.sun_basis or d.sun_basis,
         crown_rays=d.crown_rays if a.crown is None else a.crown == "rays",
+        path_grid=tuple(int(x) for x in a.path_grid.split(",")) if a.path_grid else d.path_grid,
     )
     sd = SunDirections()
     where = _where(scene)
@@ -232,6 +239,7 @@ def main(argv: list[str] | None = None) -> int:
         "operator_mb": rd.nbytes() / 2**20,
         "threshold": th,
         "operator_options": {**opts.__dict__, "sun_directions": sd.count},
+        "bake_seconds": t_light + (t_op if not rcached else rd.stats["seconds"]),
         "clustering": a.clustering,
         "signature_seconds": base.stats.get("seconds_signature"),
         "own_error_baked_sky": _errors(base.reconstructed, base.exact),

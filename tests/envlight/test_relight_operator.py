@@ -396,3 +396,32 @@ def test_sun_basis_vector_applies_the_new_cosine(tmp_path):
     err_v = _irr_err(vec.environments_flat(sky(d)), fresh)
     err_b = _irr_err(bounce.environments_flat(sky(d)), fresh)
     assert err_v.mean() < 0.75 * err_b.mean(), (err_v.mean(), err_b.mean())
+
+
+def test_operator_counts_the_paths_grids_before_building(monkeypatch, tmp_path):
+    """The memory check covers the sun grids: a day's path with the bake's own grid per
+    direction (48 × 250k × 16 nodes, ~0.8 GB) is refused up front under a limit the rings
+    alone pass."""
+    from lumifolia.envlight.geometry import OcclusionScene
+    from lumifolia.envlight.operator import cluster_operator_pass
+    from lumifolia.errors import LumifoliaError
+
+    xz = np.array([[0.0, 0.0], [3.0, 0.0]])
+    s = flat_scene(xz, leaf_ball(n_leaves=30), size=20.0, spacing=4.0, order=3)
+    r = prepare_scene_lighting(s, 3, n_dirs=16, cache_dir=tmp_path, progress=False)
+    occ = OcclusionScene(s, scene_proxies(s), choose_mode(s))
+    day = SunDirections.along_day("2026-06-21", 49.41, 8.69, 20.0, "+02:00")
+    monkeypatch.setenv("LUMIFOLIA_MAX_MEMORY_MB", "500")
+    out = cluster_operator_pass(occ, s, r.clustering, 3, 16, threads=2)
+    assert out["stats"]["sun_directions"] == 57
+    with pytest.raises(LumifoliaError, match="relight operator"):
+        cluster_operator_pass(
+            occ,
+            s,
+            r.clustering,
+            3,
+            16,
+            threads=2,
+            sun_directions=day,
+            path_grid=(MAX_COLUMNS, 16, MAX_COLUMNS),
+        )

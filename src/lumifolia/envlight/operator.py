@@ -247,7 +247,16 @@ def cluster_operator_pass(
     # about three copies each: escape rows, radiance, shading) — refused up front if too big
     need = (c * (n2 - rows_hi) + ch * rows_hi) * (w * 8 + (n_in * 3 + nsun) * 4)
     need += threads * 3 * 4 * _FLOATS_PER_CHUNK
-    check_memory(need, f"relight operator ({c} clusters, {len(sdirs)} sun directions)")
+    # and the sun grids (float32 per node, every direction held at once): the rings' and
+    # the paths' (the bake's own 250k × 16 per direction is 16 MB; a day's 48 of them 770 MB)
+    n_rings = sd.n_grid
+    cells = lambda cols, layers: (cols + 2 * np.sqrt(cols) + 1) * layers * 4  # noqa: E731
+    need += n_rings * (
+        cells(grid_columns, grid_layers) * (not crown_rays) + cells(ground_columns, 1)
+    )
+    pc, pl, pg = path_grid
+    need += (len(sdirs) - n_rings) * (cells(pc, pl) * (not crown_rays) + cells(pg, 1))
+    check_memory(int(need), f"relight operator ({c} clusters, {len(sdirs)} sun directions)")
     from lumifolia.envlight.signature import stored_grids  # it imports this module
 
     rings = SunDirections(sd.elevations, sd.n_azimuth, (), sd.path_tolerance)
