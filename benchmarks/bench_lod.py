@@ -80,7 +80,12 @@ def check_table(plants: list[str], skies: list[Path], size: int, out: str) -> di
                     f"| {lv['flip']:.3f} |",
                     flush=True,
                 )
-            res = {"size": size, "rows": rows, "load": os.getloadavg()}
+            res = {
+                "size": size,
+                "rows": rows,
+                "load": os.getloadavg(),
+                "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            }
             atomic_write_bytes(out, json.dumps(res, indent=1).encode())
     return res
 
