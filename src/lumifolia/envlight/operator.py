@@ -40,7 +40,7 @@ from lumifolia.envlight.cluster import Clustering
 from lumifolia.envlight.geometry import OcclusionScene, Surface
 from lumifolia.envlight.local import fibonacci_sphere, sample_points
 from lumifolia.envlight.sundirs import SunDirections
-from lumifolia.envlight.sungrid import SunGrid
+from lumifolia.envlight.sungrid import MAX_COLUMNS, SunGrid
 from lumifolia.errors import LumifoliaError
 from lumifolia.limits import check_memory
 from lumifolia.scene.types import Scene
@@ -54,9 +54,11 @@ GRID_LAYERS = 8
 # meadow under a strong sun the coarse grid alone is 5.5 % off a fine one, with this 2.8 %)
 GROUND_COLUMNS = 65_536
 # the grids of the stored paths' directions (a day's sun, a captured sky's): (crown
-# columns, layers, ground columns) — finer than the rings', as there are fewer of them and
-# a sun on a path is not blended away from them (docs/relight.md)
-PATH_GRID = (GRID_COLUMNS, GRID_LAYERS, GROUND_COLUMNS)
+# columns, layers, ground columns) — the bake's own (sungrid.MAX_COLUMNS × 16), so a sun on
+# a path sample is relit as a fresh bake lights it (docs/relight.md: the four captured suns
+# stored so 0.03–0.08 % mean, with the rings' coarse grids 0.2–2.7 %); one such grid costs
+# what a fresh bake's costs (the meadow: 401 × 401 × 16 rays)
+PATH_GRID = (MAX_COLUMNS, 16, MAX_COLUMNS)
 # docs/relight.md: 2 → 4 → all members per cluster took the meadow's error from 1.25 % to
 # 0.64 % to 0.28 % (mean, the baked sky); 8 keeps the pass under one lighting run at 100k.
 DEFAULT_MEMBERS = 8
