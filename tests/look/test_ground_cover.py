@@ -253,11 +253,11 @@ def test_terrain_visibility_when_sky_and_transfer_orders_differ():
 
 
 def test_rings_hold_their_densities_and_millions_fit_the_disk():
-    cs = CoverSettings()  # the defaults: 30 m, 1920 / 1440 / 240 blades per m²
+    cs = CoverSettings()  # the defaults: 30 m, 960 / 720 / 240 blades per m²
     eye = np.array([0.0, 1.6, 0.0])
     p = place_cover(eye, cs, _flat, _no_slope, _weights("grass"))
     keep = np.array([k for k, _, _ in cs.ring_patches()])
-    assert list(keep) == [1920, 1440, 240]
+    assert list(keep) == [960, 720, 240]
     assert [s for _, _, s in cs.ring_patches()] == [2, 1, 1]  # one triangle a blade beyond 7.5 m
     d = np.linalg.norm(p.matrices[:, :3, 3] - eye, axis=1)
     edges = np.array([r[0] for r in cs.rings]) * cs.radius
@@ -268,7 +268,7 @@ def test_rings_hold_their_densities_and_millions_fit_the_disk():
     annuli = np.pi * np.diff(np.concatenate([[0.0], edges]) ** 2)
     assert blades == pytest.approx((annuli * keep).sum(), rel=0.08)
     print("blades within", cs.radius, "m:", blades)
-    assert blades > 2_000_000  # issue 14: "millions of blades within a few tens of metres"
+    assert blades > 1_000_000  # issue 14: "millions of blades within a few tens of metres"
 
 
 def test_ring_patches_are_nested_and_keep_the_blades_cover():
@@ -427,3 +427,25 @@ def test_density_follows_the_scenes_land_cover_raster():
             continue  # too few pure cells of this class here to measure
         assert m / n == pytest.approx(density[name], abs=0.03), name
     assert sum(n >= 2000 for n, _ in got.values()) >= 2  # grass and forest at least
+
+
+def test_folded_irradiance_equals_the_per_vertex_prt(frame, meadow):
+    """The cover's own program reads each vertex's irradiance folded with the instance's turn of
+    the sky (cover_irradiance: 4 texels) instead of the PRT's 36: the same light."""
+    baked, cs = meadow
+    cam = Camera(
+        "c", eye=np.array([0.0, 1.6, 0.0]), target=np.array([0.0, 0.2, -10.0]), fov_y_deg=50
+    )
+    rs = RenderSettings(msaa=1, shadow_map_size=512, lod=None, ground_cover=True, sky=False)
+    frame.render(baked, cam, W, H, rs)
+    c = frame.ground.cover
+    out = {}
+    for folded in (True, False):
+        c.precomputed = folded
+        out[folded] = frame.render(baked, cam, W, H, rs)
+    c.precomputed = True
+    cover = frame.level_image() == COVER_LEVEL
+    assert cover.mean() > 0.2
+    a, b = (out[k][cover] @ LUM for k in (True, False))
+    print("folded / prt", a.mean() / b.mean())
+    np.testing.assert_allclose(a, b, rtol=1e-3, atol=1e-5)

@@ -29,13 +29,13 @@ from lumifolia.plants.model import MeshPart, PlantModel
 PATCH_M = 1.0  # side of one patch (the grid cell)
 DEFAULT_DENSITY = {"grass": 1.0, "soil": 0.15, "rock": 0.0, "forest_floor": 0.35}
 # Per-blade level of detail (outer edge / radius, blades × the base density, segments a blade):
-# 8× the blades (√8-thinner, two segments) within a quarter of the radius, 6× with one triangle
-# each to 70 %, then the base patch's density and blade area (the sward table's, §11 of
-# docs/look.md), one triangle each, to the radius — with the defaults (30 m, 240 blades/m²)
-# 1920 / 1440 / 240 blades per m², ≈ 2.4 M blades in the disk (bench_look.py: the frame cost).
-# The outer ring starts at 21 m, inside the dissolve (from 20 m), which hides the step in
-# blade area there; rendered, the bands' mean luminance differs by ≤ 5 % between 1× and 6×.
-DEFAULT_RINGS = ((0.25, 8.0, 2), (0.7, 6.0, 1), (1.0, 1.0, 1))
+# 4× the blades (half as wide, two segments) within a quarter of the radius, 3× (√3-thinner,
+# one triangle each) to 55 %, then the base patch's density and blade area (the sward table's,
+# docs/look.md §11), one triangle each, to the radius — with the defaults (30 m, 240 blades/m²)
+# 960 / 720 / 240 blades per m², ≈ 1.13 M blades in the disk. Why not more: on llvmpipe the
+# cover's cost is per blade drawn (half geometry, half the per-vertex light), and 1.13 M is what
+# fits issue 14's 30 % of the meadow's frame (bench_look.py; 2.4 M cost ≈ 1.6×).
+DEFAULT_RINGS = ((0.25, 4.0, 2), (0.55, 3.0, 1), (1.0, 1.0, 1))
 
 # Blade colours (linear albedo): a green sward with dry and yellow-green blades mixed in;
 # leaf reflectance of grasses ≈ 0.05–0.10 red, 0.12–0.20 green, 0.03–0.06 blue in the

@@ -72,6 +72,26 @@ def patch_transfer(model, progress: bool = False) -> Transfer:
     )
 
 
+def cover_irradiance(tr: Transfer, sky) -> np.ndarray:
+    """(V, 16, 4) per vertex, quarter turn t and side s: texels 4t + 2s = A, 4t + 2s + 1 = B
+    (rgb), the side's irradiance at terrain visibility v being max(v·A + B, 0): A the residual
+    sky through the transfer (shadowed + interreflected), B the sun's interreflected part (the
+    environments scale the residual sky by v, not the sun: GroundCoverGPU's env)."""
+    n2 = COVER_ORDER * COVER_ORDER
+    L = np.asarray(sky.sh, np.float64)[None, :n2]
+    tex = instance_env_texels(_turns(), sky, COVER_ORDER, np.repeat(L, 4, axis=0))
+    res = tex[:, :n2, :3].astype(np.float64)  # (4, n², 3) rotated into each turn's frame
+    sun = tex[:, n2:, :3].astype(np.float64) - res
+    sh_ = np.asarray(tr.shadowed, np.float64)[:, :, :n2]  # (V, 2, n²)
+    ir = np.asarray(tr.interreflected, np.float64)[:, :, :n2]  # (V, 2, n², 3)
+    a = np.einsum("vsk,tkc->vtsc", sh_, res) + np.einsum("vskc,tkc->vtsc", ir, res)
+    b = np.einsum("vskc,tkc->vtsc", ir, sun)
+    out = np.zeros((sh_.shape[0], 4, 2, 2, 4), np.float32)
+    out[..., 0, :3] = a
+    out[..., 1, :3] = b
+    return out.reshape(sh_.shape[0], 16, 4)
+
+
 def _turns() -> np.ndarray:
     m = np.tile(np.eye(4), (4, 1, 1))
     for t in range(4):
@@ -157,10 +177,12 @@ class GroundCoverGPU:
         # ring r, variant k → model r·variants + k (each ring's patch nested in the densest)
         self.models = []
         self.model_blades = []
+        transfers = []
         for keep, width, segments in cs.ring_patches():
             for k in range(cs.variants):
                 model = patch_model(k, cs.blades_max(), cs.herbs, cs.seed, keep, width, segments)
-                self.models.append(ModelGPU(ctx, model, patch_transfer(model), COVER_ORDER))
+                transfers.append(patch_transfer(model))
+                self.models.append(ModelGPU(ctx, model, transfers[-1], COVER_ORDER))
                 self.model_blades.append(keep)
         self.last_blades = 0
         self.streams = [Stream(ctx) for _ in self.models]
@@ -171,6 +193,12 @@ class GroundCoverGPU:
         env = np.concatenate([vis[:, None, None] * L[None]] * 4)
         mats = np.repeat(_turns(), VIS_LEVELS, axis=0)
         self.env = FlatArray(ctx, instance_env_texels(mats, scene.sky, COVER_ORDER, env))
+        # the transfer folded with the 4 turns' sky per vertex (cover_irradiance: 4 texel reads
+        # a vertex in the shader instead of the PRT's 36; the cover's cost is per vertex)
+        self.irradiance = [
+            FlatArray(ctx, cover_irradiance(tr, scene.sky)) for tr in transfers
+        ]
+        self.precomputed = True  # False: the PRT per vertex (tests: the two agree)
         self.vis = terrain_visibility(baked)
         self.ground = CoverGround(self.terrain)
         self.last: CoverPlacement | None = None
@@ -179,21 +207,21 @@ class GroundCoverGPU:
         self.per_vertex = True
         self.self_shadow = True
         self.aerial_steps = COVER_AERIAL_STEPS  # benchmarks: aerial.glsl's 16 beside it
-        self._programs: dict[int, moderngl.Program] = {}
+        self._programs: dict[tuple, moderngl.Program] = {}
 
-    def program(self) -> moderngl.Program:
-        steps = int(self.aerial_steps)
-        if steps not in self._programs:
+    def program(self, folded: bool = True) -> moderngl.Program:
+        """The cover's own program; folded: it reads cover_irradiance's records (COVER_FOLDED)
+        instead of the PRT."""
+        key = (int(self.aerial_steps), bool(folded))
+        if key not in self._programs:
             from lumifolia.render.shaderlib import build_program
 
             n2 = COVER_ORDER * COVER_ORDER
-            self._programs[steps] = build_program(
-                self.ctx,
-                "cover.vert",
-                "cover.frag",
-                {"SH_N": n2, "ENV_N": n2, "AERIAL_STEPS": steps},
-            )
-        return self._programs[steps]
+            defines = {"SH_N": n2, "ENV_N": n2, "AERIAL_STEPS": key[0], "VIS_LEVELS": VIS_LEVELS}
+            if folded:
+                defines["COVER_FOLDED"] = True
+            self._programs[key] = build_program(self.ctx, "cover.vert", "cover.frag", defines)
+        return self._programs[key]
 
     def place(self, eye: np.ndarray, view_proj: np.ndarray | None) -> CoverPlacement:
         """This frame's patches (view_proj None: the whole disk, no frustum culling)."""
@@ -229,13 +257,15 @@ class GroundCoverGPU:
         p = self.place(lights.eye, lights.view_proj)
         if p.matrices.shape[0] == 0:
             return 0
-        if full and self.per_vertex:
-            prog = self.program()
+        own = full and self.per_vertex
+        folded = own and prt and self.precomputed
+        if own:
+            prog = self.program(folded)
         else:
             prog = programs.get(COVER_ORDER, "mesh", False, COVER_ORDER)
         setup(prog)
         set_uniform(prog, "u_cover_self_shadow", self.self_shadow)
-        if prog is not self._programs.get(int(self.aerial_steps)):
+        if not own:
             # the mesh program scales the sun by a level-of-detail gain table (lod.sun) that
             # only species draws set: the cover is level 0 of itself, its gains are ones
             ones = np.ones(2 * SUN_GRID * SUN_GRID, np.float32)
@@ -268,7 +298,10 @@ class GroundCoverGPU:
             rec[:, 19] = COVER_LEVEL
             stream = self.streams[k]
             stream.write(rec)
-            (mg.transfer_tex if prt else mg.fallback_transfer_tex()).use(UNIT_TRANSFER)
+            if folded:
+                self.irradiance[k].use(UNIT_TRANSFER)
+            else:
+                (mg.transfer_tex if prt else mg.fallback_transfer_tex()).use(UNIT_TRANSFER)
             for part in mg.parts:
                 _material(prog, part, white)
                 set_uniform(prog, "u_vertex_offset", part.vertex_offset)
@@ -286,6 +319,8 @@ class GroundCoverGPU:
             m.release()
         for s in self.streams:
             s.release()
+        for f in self.irradiance:
+            f.release()
         self.env.release()
 
 

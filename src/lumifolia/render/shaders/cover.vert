@@ -39,21 +39,27 @@ flat out vec4 v_extra;
 out vec3 v_front;  // radiance towards the eye of the side the normal points to
 out vec3 v_back;
 
-vec3 side_light(vec3 n, vec3 t, vec3 v, vec3 albedo, vec3 e_near, vec3 e_far, float vis) {
+// The two sides' light: the sun lights one side directly (Schlick two layers, evaluated once,
+// for that side) and reaches the other through the leaf (translucency); both get the sky.
+void sides_light(vec3 n, vec3 t, vec3 v, vec3 albedo, vec3 e0, vec3 e1, float vis,
+                 out vec3 front, out vec3 back) {
     vec3 l = u_sun_dir;
-    float geo_nl = dot(n, l);
-    vec3 c = vec3(0.0);
-    if (geo_nl > 0.0) {
-        vec2 tl = schlick_two_layer(n, t, v, l, u_roughness, u_isotropy, u_f0);
-        c += (vec3(tl.x) + tl.y * albedo) * u_sun_irradiance * geo_nl * vis;
-    } else if (u_use_translucency) {
-        c += u_transmittance / PI * u_sun_irradiance * (-geo_nl) * vis;
-    }
+    float nl = dot(n, l);
+    vec3 n_lit = nl >= 0.0 ? n : -n;
+    vec2 tl = schlick_two_layer(n_lit, t, v, l, u_roughness, u_isotropy, u_f0);
+    vec3 sun = u_sun_irradiance * abs(nl) * vis;
+    vec3 lit = (vec3(tl.x) + tl.y * albedo) * sun;
+    vec3 through = u_use_translucency ? u_transmittance / PI * sun : vec3(0.0);
+    front = nl > 0.0 ? lit : through;
+    back = nl < 0.0 ? lit : through;
     if (u_use_indirect) {
-        c += albedo / PI * e_near;
-        if (u_use_translucency) c += u_transmittance / PI * e_far;
+        front += albedo / PI * e0;
+        back += albedo / PI * e1;
+        if (u_use_translucency) {
+            front += u_transmittance / PI * e1;
+            back += u_transmittance / PI * e0;
+        }
     }
-    return c;
 }
 
 void main() {
@@ -68,9 +74,29 @@ void main() {
     vec3 albedo = u_base_color * textureLod(u_color_tex, in_uv, 0.0).rgb;
     vec3 v = normalize(u_eye - wp.xyz);
     vec3 e0 = vec3(0.0), e1 = vec3(0.0), s0, s1;
+#ifdef COVER_FOLDED
+    // the transfer folded with the instance's turn of the sky (render/ground_cover.py
+    // cover_irradiance, bound in u_transfer's place): E = max(v·A + B, 0), v the terrain's sky
+    // visibility level of the instance (its environment index: turn · VIS_LEVELS + level).
+    // A compile-time variant, not a uniform branch: llvmpipe runs both sides of a branch.
+    if (u_use_indirect) {
+        int env = instance_index();
+        int level = env % VIS_LEVELS;
+        float v_sky = level == VIS_LEVELS - 1 ? 1.0 : (float(level) + 0.5) / float(VIS_LEVELS);
+        int rec = (gl_VertexID + u_vertex_offset) * 16 + (env / VIS_LEVELS) * 4;
+        ivec2 b = flat_coord(u_transfer, rec);
+        vec3 a0 = texelFetch(u_transfer, b, 0).rgb;
+        vec3 b0 = texelFetch(u_transfer, b + ivec2(1, 0), 0).rgb;
+        vec3 a1 = texelFetch(u_transfer, b + ivec2(2, 0), 0).rgb;
+        vec3 b1 = texelFetch(u_transfer, b + ivec2(3, 0), 0).rgb;
+        e0 = max(v_sky * a0 + b0, 0.0);
+        e1 = max(v_sky * a1 + b1, 0.0);
+    }
+#else
     if (u_use_indirect) {
         prt_irradiance_split(gl_VertexID + u_vertex_offset, instance_index(), e0, e1, s0, s1);
     }
+#endif
     float view_depth = -(u_view * wp).z;
     float vis = 1.0;
     if (dot(u_sun_irradiance, vec3(1.0)) > 0.0) {
@@ -86,8 +112,7 @@ void main() {
             vis *= pow(cover_sun_visibility(in_position.y, u_sun_dir.y), kept);
         }
     }
-    v_front = side_light(n, t, v, albedo, e0, e1, vis);
-    v_back = side_light(-n, t, v, albedo, e1, e0, vis);
+    sides_light(n, t, v, albedo, e0, e1, vis, v_front, v_back);
     if (u_use_aerial) {
         // the air's transmittance and in-scattering depend on the ray only: once for both
         // sides (AERIAL_STEPS is set low for this program: within the cover's few tens of
