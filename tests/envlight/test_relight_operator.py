@@ -304,6 +304,8 @@ def test_sun_weights_along_a_stored_path():
     assert np.degrees(np.arccos(m @ mid / np.linalg.norm(m) / np.linalg.norm(mid))) < 0.01
     from lumifolia.sky import mapping
 
+    high = sd.weights(_direction(80.0, 30.0))  # above the top ring: ring 70° and the zenith
+    assert high[56] > 0 and high[57:].sum() == 0 and high.sum() == pytest.approx(1.0)
     north = mapping.direction_from_azimuth_elevation(0.0, np.radians(45.0))  # never the sun's
     assert (dirs[57:] @ north).max() < np.cos(np.radians(20))
     w = sd.weights(north)

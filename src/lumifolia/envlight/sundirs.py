@@ -174,7 +174,7 @@ class SunDirections:
         elif elev >= rings[-1]:
             t = (elev - rings[-1]) / (90.0 - rings[-1])
             ring(len(rings) - 1, 1 - t)
-            w[-1] += t
+            w[self.n_grid - 1] += t  # the zenith (the paths follow it)
         else:
             r = int(np.searchsorted(rings, elev, side="right")) - 1
             t = (elev - rings[r]) / (rings[r + 1] - rings[r])
