@@ -2,17 +2,21 @@
 default meadow's frame, side by side in one run (measured, never asserted).
 
     nice -n 5 .venv/bin/python benchmarks/bench_look.py [--scene meadow] [--width 640
-        --height 400] [--frames 5] [--msaa 4] [--json]
+        --height 400] [--frames 5] [--msaa 4] [--rings JSON ...] [--no-extra] [--json]
 
 One process, one FrameRenderer, one baked scene (the CLI's draft bake: cached after the
 first run), the scene's first camera. Cases (each: the CLI's still settings, ground detail
-and skirt on): ``base`` (no aerial, no ground cover), ``aerial``, ``cover``, ``both``,
-``both_forward_program`` (the cover through the forward pass's mesh program instead of its own
-per-vertex one), ``both_one_ring_16m`` (the previous session's cover, mesh program). One
-warm-up frame per case, then the cases interleaved frame by frame (so the machine's load
-drifts into every case alike), each frame timed to the read-back (ctx.finish included).
-Median ms per case, ratios to ``base``, the cover's triangles and patches, the load
-average before and after. One JSON object on stdout; progress on stderr.
+and skirt on): ``base`` (no aerial, no ground cover), ``aerial``, ``cover``, ``both`` (the
+scene's cover, else the defaults), ``both_rings_065M`` (the previous default rings: 0.65 M
+blades in the 30 m disk), ``both_rings_<k>`` (each ``--rings``); unless ``--no-extra``:
+``both_aerial16`` (the cover's air at aerial.glsl's 16 segments), ``both_forward_program``
+(the cover through the forward pass's mesh program instead of its own per-vertex one),
+``both_one_ring_16m`` (an earlier session's cover, mesh program). One warm-up frame per case,
+then the cases interleaved frame by frame (so the machine's load drifts into every case
+alike), each frame timed to the read-back (ctx.finish included). Median ms per case, ratios
+to ``base``, per case the triangles, the cover's patches, blades drawn and blades in the disk
+(before the frustum), the load average before and after. One JSON object on stdout; progress
+on stderr.
 """
 
 from __future__ import annotations
@@ -45,7 +49,8 @@ def main(argv=None) -> dict:
     ap.add_argument(
         "--no-extra",
         action="store_true",
-        help="without the slow older cases (the cover through forward.frag, the 16 m cover)",
+        help="without the older cases (the cover through forward.frag, the 16 m cover, the "
+        "cover's air at 16 segments)",
     )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
@@ -86,8 +91,8 @@ def main(argv=None) -> dict:
     # the previous session's default rings (0.65 M blades in 30 m), through the own program
     covers["both_rings_065M"] = replace(default, rings=((0.25, 4.0), (0.55, 1.5), (1.0, 0.5)))
     cases["both_rings_065M"] = cases["both"]
-    cases["both_aerial16"] = cases["both"]  # aerial.glsl's 16 segments per cover vertex
     if not args.no_extra:
+        cases["both_aerial16"] = cases["both"]  # aerial.glsl's 16 segments per cover vertex
         # older covers: one ring of 16 m, and the default, through forward.frag's mesh program
         covers["both_one_ring_16m"] = CoverSettings(
             radius=16.0, fade_start=9.0, rings=((1.0, 1.0),)
