@@ -427,3 +427,24 @@ def test_operator_counts_the_paths_grids_before_building(monkeypatch, tmp_path):
             sun_directions=day,
             path_grid=(MAX_COLUMNS, 16, MAX_COLUMNS),
         )
+
+
+def test_crown_shadow_rays_close_to_the_grid(stand):
+    """crown_rays: crown hits trace one shadow ray per stored direction instead of the 3-D
+    grid (measured worse on the meadow, docs/relight.md; kept to reproduce that). At a
+    stored direction it stays within 1 % mean / 2 % max of the fresh run, whose crown hits
+    read the bake's fine grid, and it traced rays for every direction."""
+    from lumifolia.envlight.operator import OperatorOptions
+    from lumifolia.envlight.prepare import build_relight, instance_positions
+
+    scene, part, cl, cache = stand
+    args = (scene, scene_proxies(scene), cl, instance_positions(scene), ORDER, DIRS)
+    args += (choose_mode(scene), 8, cache)
+    rd, *_ = build_relight(
+        *args, members=100, use_cache=False, options=OperatorOptions(crown_rays=True)
+    )
+    rays = rd.stats["crown_shadow_rays"]
+    assert rays > 0 and rays % 57 == 0
+    _, want = _through(_fresh(scene, scene.sky.sh, scene.sky.sun), cl, rd)
+    err = _irr_err(rd.environments_flat(scene.sky), want)
+    assert err.mean() < 0.01 and err.max() < 0.02, (err.mean(), err.max())
