@@ -340,7 +340,11 @@ def _bake(scene, settings, runner, root: Path, progress, ctx, crown_volume=False
     for sp in scene.species:
         shared = by_model[id(sp.model)]
         species[sp.name] = BakedSpecies(
-            sp.name, shared.levels, shared.transfers, shared.impostor, shared.volume,
+            sp.name,
+            shared.levels,
+            shared.transfers,
+            shared.impostor,
+            shared.volume,
             shared.sun_gain,
         )
     workers_rss: dict[int, float] = {}

@@ -350,8 +350,8 @@ def _with_sun_visibility(atlas: ImpostorAtlas, model: PlantModel, root: Path) ->
     if d is not None and "sun_vis" in d:
         vis = np.asarray(d["sun_vis"])
     else:
-        vis = sun.texel_sun_visibility(
-            model, atlas.center, atlas.radius, atlas.grid, tp
-        ).astype(np.float16)
+        vis = sun.texel_sun_visibility(model, atlas.center, atlas.radius, atlas.grid, tp).astype(
+            np.float16
+        )
         atomic_save_npz(path, sun_vis=vis)
     return replace(atlas, sun_vis=vis)
