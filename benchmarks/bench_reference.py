@@ -4,6 +4,7 @@
     python benchmarks/bench_reference.py --compare [SCENE] [--spp 64]
     python benchmarks/bench_reference.py --frame-cost [SCENE ...] [--width 320 --height 240]
     python benchmarks/bench_reference.py --sun-split SCENE --out-dir DIR
+    python benchmarks/bench_reference.py --shadow-split SCENE --out-dir DIR
 
 SCENE: a comparison scene name (backlit-shrub, front-tree, stand, tiny), a scene file, or
 "default" (the default meadow). Prints one JSON line per scene; the numbers go into
@@ -22,6 +23,17 @@ all alike; median ms per frame (render + read back) and the ratios to baseline.
 with and without the sun's direct light (the same bake, the sun's irradiance zeroed for the
 frame only), each over the reference's leaf luminance, all leaves and the darker half; DIR is
 a ``lumifolia compare SCENE --set lod=null`` output folder (its reference.exr, regions.png).
+
+--shadow-split (issue 13 item 2: the sun in and under the crowns; one plant, level 0; DIR as
+for --sun-split): an Embree prediction of the ground (its direct sun through the alpha-tested
+plant + its sky through the same plant, 192 cosine rays a pixel, no interreflection) checked
+against the reference in the ground-in-leaf-shadow pixels (compare's mask: ground under 0.6×
+the reference's median) and on open ground, then ours split by it there: our sky part (the
+frame with the sun removed) over the prediction's sky, our sun part over the prediction's
+sun. And the sun inside the crown: our sun visibility ((shadowed − sunless) / (unshadowed −
+sunless), PRT and volume off so that the sun's bounce stays out) against Embree's 4×4 camera
+rays per pixel through the model, each leaf hit tested towards the sun, over the pixels wholly
+covered by leaves (all, the reference's darker half, its brightest tenth).
 """
 
 from __future__ import annotations
@@ -222,6 +234,150 @@ def bench_sun_split(name: str, out_dir: str, width: int, height: int) -> dict:
     }
 
 
+def bench_shadow_split(name: str, out_dir: str, width: int, height: int) -> dict:
+    import dataclasses
+    from pathlib import Path
+
+    import mitsuba as mi
+
+    from lumifolia.bake import bake
+    from lumifolia.baked import BakeSettings
+    from lumifolia.reference import metrics as M
+    from lumifolia.reference.commands import load_compare_scene
+    from lumifolia.reference.mitsuba_export import export_scene, resolve_camera
+    from lumifolia.reference.pathtrace import jit_mode, read_exr
+    from lumifolia.reference.regions import first_hits
+    from lumifolia.render import RenderSettings
+    from lumifolia.render.camera import camera_matrices
+    from lumifolia.render.frame import FrameRenderer
+    from lumifolia.sky import mapping
+    from lumifolia.transfer.geometry import flatten
+    from lumifolia.transfer.raycast import caster_for_mesh
+
+    scene = load_compare_scene(name)
+    if len(scene.species) != 1 or scene.species[0].count != 1:
+        raise SystemExit("--shadow-split: one plant at the origin only (backlit-shrub, front-tree)")
+    if not np.allclose(scene.species[0].world_from_object[0], np.eye(4)):
+        raise SystemExit("--shadow-split: the plant must stand untransformed at the origin")
+    cam = resolve_camera(scene, None)
+    baked = bake(scene, BakeSettings.draft(), progress=False)
+    ref = read_exr(Path(out_dir) / "reference.exr")[..., :3]
+    with jit_mode(scene):
+        mask, hits = first_hits(mi.load_dict(export_scene(scene, cam, width, height, 1, 16)))
+    flat = flatten(scene.species[0].model)
+    caster = caster_for_mesh(flat)
+    sun = scene.sky.sun
+    sd = np.asarray(sun.direction, np.float64)
+    rho = np.asarray(scene.terrain.albedo, np.float64).reshape(-1, 3).mean(0)
+    ground = mask == 3
+    lr = M.luminance(ref)
+    shadow = ground & (lr < 0.6 * float(np.median(lr[ground])))
+    # the prediction: direct sun and sky through the alpha-tested plant, per ground pixel
+    pts = hits[ground].astype(np.float64) + [0.0, 1e-3, 0.0]
+    vsun = ~caster.occluded(pts, np.tile(sd, (len(pts), 1)))
+    rng = np.random.default_rng(1)
+    n = 192
+    u1, u2 = rng.random(n), rng.random(n)
+    dirs = np.stack(
+        [
+            np.sqrt(u1) * np.cos(2 * np.pi * u2),
+            np.sqrt(1 - u1),
+            np.sqrt(u1) * np.sin(2 * np.pi * u2),
+        ],
+        1,
+    )
+    res = scene.sky.residual
+    row, col = mapping.direction_to_pixel(dirs, res.shape[1], res.shape[0])
+    sky_l = res[np.clip(row, 0, res.shape[0] - 1), np.clip(col, 0, res.shape[1] - 1)]
+    occ = caster.occluded(np.repeat(pts, n, 0), np.tile(dirs, (len(pts), 1))).reshape(-1, n)
+    e_sky = np.pi * ((~occ)[..., None] * sky_l[None]).mean(1)
+    pred_sun, pred_sky = np.zeros(lr.shape), np.zeros(lr.shape)
+    pred_sun[ground] = M.luminance(rho / np.pi * np.asarray(sun.irradiance) * sd[1] * vsun[:, None])
+    pred_sky[ground] = M.luminance(rho / np.pi * e_sky)
+    pred = pred_sun + pred_sky
+
+    sunless = dataclasses.replace(
+        baked, scene=dataclasses.replace(scene, sky=dataclasses.replace(scene.sky, sun=None))
+    )
+    rs = RenderSettings(
+        mode="full",
+        aerial=False,
+        ground_detail=False,
+        glossy_indirect=True,
+        lod=None,
+        crown_volume=False,
+    )
+    bare = rs.with_(prt=False)
+    r = FrameRenderer()
+    try:
+        img = {
+            k: M.luminance(np.asarray(r.render(b, cam, width, height, s))[..., :3])
+            for k, b, s in (
+                ("full", baked, rs),
+                ("full_sunless", sunless, rs),
+                ("bare", baked, bare),
+                ("bare_unshadowed", baked, bare.with_(shadows=False)),
+                ("bare_sunless", sunless, bare),
+            )
+        }
+    finally:
+        r.release()
+
+    def over(a, b, sel):
+        return float(a[sel].sum() / b[sel].sum()) if sel.any() else float("nan")
+
+    out = {
+        "scene": name,
+        "shadow_pixels": int(shadow.sum()),
+        "prediction_over_ref_shadow": over(pred, lr, shadow),
+        "prediction_over_ref_open": over(pred, lr, ground & ~shadow),
+        "ref_sun_share_shadow": over(pred_sun, pred, shadow),
+        "prediction_sun_visibility_shadow": float(vsun[shadow[ground]].mean()),
+        "ours_over_ref_shadow": over(img["full"], lr, shadow),
+        "ours_sky_over_prediction_shadow": over(img["full_sunless"], pred_sky, shadow),
+        "ours_sun_over_prediction_shadow": over(
+            img["full"] - img["full_sunless"], pred_sun, shadow
+        ),
+    }
+    # the sun inside the crown: box-filtered ray-cast visibility per leaf pixel
+    view, proj = camera_matrices(cam, width / height)
+    inv = np.linalg.inv(proj @ view)
+    k = 4
+    s = (np.arange(k) + 0.5) / k
+    sy, sx = np.meshgrid(s, s, indexing="ij")
+    rr, cc = np.meshgrid(np.arange(height), np.arange(width), indexing="ij")
+    x, y = cc[..., None] + sx.ravel(), rr[..., None] + sy.ravel()
+    one = np.ones_like(x)
+    far = np.stack([x / width * 2 - 1, 1 - y / height * 2, one, one], -1) @ inv.T
+    eye = np.asarray(cam.eye, np.float64)
+    d = (far[..., :3] / far[..., 3:] - eye).reshape(-1, 3)
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    o = np.tile(eye, (len(d), 1))
+    h = caster.intersect(o, d)
+    kinds = np.array([m.kind for m in flat.materials])
+    leaf = np.zeros(len(d), bool)
+    leaf[h.hit] = kinds[flat.face_material[h.prim[h.hit]]] == "leaf"
+    p = o + d * np.where(h.hit, h.t, 0.0)[:, None]
+    vis = np.zeros(len(d))
+    vis[leaf] = ~caster.occluded(p[leaf] + sd * 2e-3, np.tile(sd, (int(leaf.sum()), 1)))
+    leaf, vis = leaf.reshape(height, width, k * k), vis.reshape(height, width, k * k)
+    truth = (vis * leaf).sum(-1) / np.maximum(leaf.sum(-1), 1)
+    du = img["bare_unshadowed"] - img["bare_sunless"]
+    ds = img["bare"] - img["bare_sunless"]
+    whole = (leaf.sum(-1) == k * k) & (du > 1e-4)
+    if whole.any():
+        q50, q90 = np.quantile(lr[whole], [0.5, 0.9])
+        for part, sel in (
+            ("", whole),
+            ("_dark_half", whole & (lr <= q50)),
+            ("_bright_tenth", whole & (lr >= q90)),
+        ):
+            out[f"crown_sun_visibility{part}_ours"] = over(ds, du, sel)
+            out[f"crown_sun_visibility{part}_raycast"] = over(du * truth, du, sel)
+    out["crown_pixels"] = int(whole.sum())
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("scenes", nargs="*", default=["default"])
@@ -230,6 +386,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=7, help="--frame-cost: frames per variant")
     ap.add_argument("--max-instances", type=int, default=0, help="--frame-cost: compare's cut")
     ap.add_argument("--sun-split", action="store_true", help="leaf light with/without the sun")
+    ap.add_argument("--shadow-split", action="store_true", help="ground shadow: sun and sky")
     ap.add_argument("--out-dir", default="compare_out", help="--sun-split: compare's folder")
     ap.add_argument("--quality", choices=["draft", "final"], default="draft")
     ap.add_argument("--width", type=int, default=320)
@@ -237,6 +394,10 @@ def main() -> None:
     ap.add_argument("--spp", type=int, default=32)
     ap.add_argument("--spp-per-pass", type=int, default=16)
     a = ap.parse_args()
+    if a.shadow_split:
+        for name in a.scenes:
+            print(json.dumps(bench_shadow_split(name, a.out_dir, a.width, a.height)), flush=True)
+        return
     if a.sun_split:
         for name in a.scenes:
             print(json.dumps(bench_sun_split(name, a.out_dir, a.width, a.height)), flush=True)
