@@ -68,7 +68,8 @@ class CoverSettings:
     dissolve begins; density: per ground class the fraction of cells that hold a patch;
     blades: grass blades per patch (per m²); herbs: herbs per patch; variants: distinct
     patches; seed: of the patches and the cell hash; rings: per-blade level of detail by
-    distance, ((outer edge / radius, blades × m), …) from the eye outwards (the last edge 1).
+    distance, ((outer edge / radius, blades × m[, segments a blade]), …) from the eye outwards
+    (the last edge 1; without segments: 1 where m ≤ 0.5, else 2).
     """
 
     radius: float = 30.0
