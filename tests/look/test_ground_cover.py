@@ -449,3 +449,23 @@ def test_folded_irradiance_equals_the_per_vertex_prt(frame, meadow):
     a, b = (out[k][cover] @ LUM for k in (True, False))
     print("folded / prt", a.mean() / b.mean())
     np.testing.assert_allclose(a, b, rtol=1e-3, atol=1e-5)
+
+
+def test_cover_radiance_stays_within_its_vertices_light_at_msaa(frame, meadow):
+    """At MSAA 4 a blade (a sliver a pixel wide) covers samples of pixels whose centre lies
+    outside it; its per-vertex light must be read inside the blade (centroid), not
+    extrapolated to the pixel centre: before, the default meadow's frame held negative and
+    10³-fold pixels. Every cover pixel stays within [0, the brightest lit leaf's radiance]:
+    sun 3 × (the top layer + albedo) plus the sky, well below 3."""
+    baked, cs = meadow
+    cam = Camera(
+        "c", eye=np.array([0.0, 1.6, 0.0]), target=np.array([0.0, 0.2, -10.0]), fov_y_deg=50
+    )
+    rs = RenderSettings(msaa=4, shadow_map_size=512, lod=None, ground_cover=True, sky=False)
+    img = frame.render(baked, cam, W, H, rs)
+    cover = frame.level_image() == COVER_LEVEL
+    assert cover.mean() > 0.2
+    px = img[cover][:, :3]
+    assert np.isfinite(px).all()
+    print("cover radiance min / max", px.min(), px.max())
+    assert px.min() >= -1e-4 and px.max() < 3.0

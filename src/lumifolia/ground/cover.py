@@ -55,7 +55,14 @@ BLADE_COLOURS = 1.1 * np.array(
     np.float32,
 )
 HERB_COLOURS = np.array([[0.055, 0.140, 0.040], [0.060, 0.155, 0.045]], np.float32)
-FLOWER_COLOURS = np.array([[0.55, 0.48, 0.08], [0.60, 0.60, 0.58]], np.float32)
+# flower heads: buttercup yellow, daisy white, clover pink, a pale violet (linear albedo)
+FLOWER_COLOURS = np.array(
+    [[0.55, 0.42, 0.06], [0.62, 0.62, 0.58], [0.42, 0.20, 0.30], [0.30, 0.25, 0.45]], np.float32
+)
+# chance that a herb flowers, by patch variant: flowers come in clumps of cells, not one
+# every square metre
+FLOWER_CHANCE = (0.75, 0.2, 0.0)
+FLOWER_SIDES = 6
 TRANSLUCENCY = 0.45
 TRANSLUCENCY_COLOUR = (0.18, 0.42, 0.07)
 
@@ -231,15 +238,27 @@ def patch_model(
         parts_u.append(np.full(hp.shape[0] * hp.shape[1], u))
         parts_f.append(hf + offset)
         offset += hp.shape[0] * hp.shape[1]
-        if rng.uniform() < 0.5:  # a flower: a small horizontal disc (a quad) on a stalk
-            top = c + up * rng.uniform(0.18, 0.30)
-            s = 0.018
-            quad = top + np.array([[-s, 0, -s], [s, 0, -s], [s, 0, s], [-s, 0, s]])
-            parts_p.append(quad)
-            parts_n.append(np.tile(up, (4, 1)))
-            parts_u.append(np.full(4, rng.choice(palette_u["flower"])))
-            parts_f.append(np.array([[0, 2, 1], [0, 3, 2]]) + offset)
-            offset += 4
+        if rng.uniform() < FLOWER_CHANCE[variant % len(FLOWER_CHANCE)]:
+            # a flower head on a stalk: a small disc (a fan of FLOWER_SIDES triangles) of
+            # varied size, tilted off the horizontal. Why not one quad: equal horizontal
+            # squares read as confetti in the first frame, not as flowers.
+            top = c + up * rng.uniform(0.15, 0.32)
+            r = rng.uniform(0.008, 0.017)
+            tilt = rng.normal(0.0, 0.35, 2)
+            n_f = np.array([tilt[0], 1.0, tilt[1]])
+            n_f /= np.linalg.norm(n_f)
+            e1 = np.cross(n_f, [0.0, 0.0, 1.0])
+            e1 /= np.linalg.norm(e1)
+            e2 = np.cross(e1, n_f)
+            t = rng.uniform(0, 2 * np.pi) + np.arange(FLOWER_SIDES) * 2 * np.pi / FLOWER_SIDES
+            rim = top + r * (np.cos(t)[:, None] * e1 + np.sin(t)[:, None] * e2)
+            parts_p.append(np.vstack([top, rim]))
+            parts_n.append(np.tile(n_f, (FLOWER_SIDES + 1, 1)))
+            parts_u.append(np.full(FLOWER_SIDES + 1, rng.choice(palette_u["flower"])))
+            i = np.arange(FLOWER_SIDES)
+            fan = np.column_stack([np.zeros(FLOWER_SIDES, int), 1 + (i + 1) % FLOWER_SIDES, 1 + i])
+            parts_f.append(fan + offset)
+            offset += FLOWER_SIDES + 1
     pos = np.concatenate(parts_p).astype(np.float32)
     nrm = np.concatenate(parts_n)
     nrm = (nrm / np.linalg.norm(nrm, axis=1, keepdims=True)).astype(np.float32)

@@ -3,8 +3,8 @@
 #include "dither.glsl"
 
 flat in vec4 v_extra;  // (instance index, fade, side, level code)
-in vec3 v_front;
-in vec3 v_back;
+centroid in vec3 v_front;  // centroid: see cover.vert
+centroid in vec3 v_back;
 
 layout(location = 0) out vec4 f_color;
 layout(location = 1) out uint f_level;

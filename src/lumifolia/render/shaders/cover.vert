@@ -36,8 +36,11 @@ in vec4 in_tangent;
 in vec2 in_uv;
 
 flat out vec4 v_extra;
-out vec3 v_front;  // radiance towards the eye of the side the normal points to
-out vec3 v_back;
+// centroid: with MSAA a blade (a sliver a pixel wide) covers samples of pixels whose centre
+// lies outside it, and the radiance interpolated at that centre is extrapolated far beyond
+// its vertices' values (measured: negative and 10^3-fold pixels in the default frame)
+centroid out vec3 v_front;  // radiance towards the eye of the side the normal points to
+centroid out vec3 v_back;
 
 // The two sides' light: the sun lights one side directly (Schlick two layers, evaluated once,
 // for that side) and reaches the other through the leaf (translucency); both get the sky.

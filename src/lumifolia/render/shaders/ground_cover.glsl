@@ -2,9 +2,9 @@
 // The ground cover's sun visibility inside the sward (turbid medium): a point at
 // height h (patch frame, metres) sees exp(-G A(h) / mu_s) of the sun, A(h) the
 // blade area per m² above h (the patch's own), G fitted to ray casting the patch.
-const float COVER_SHADOW_G = 0.56887;
+const float COVER_SHADOW_G = 0.56932;
 const float COVER_AREA_STEP = 0.05000;
-const float COVER_AREA[9] = float[9](0.38999, 0.23044, 0.14327, 0.07456, 0.03619, 0.01449, 0.00421, 0.00040, 0.00000);
+const float COVER_AREA[9] = float[9](0.38949, 0.23046, 0.14330, 0.07459, 0.03597, 0.01507, 0.00421, 0.00040, 0.00000);
 
 float cover_sun_visibility(float h, float mu_s) {
     float x = clamp(h / COVER_AREA_STEP, 0.0, 8.0);
