@@ -23,39 +23,16 @@ import numpy as np
 
 from lumifolia.cache import Hasher, atomic_save_npz, default_cache_dir, load_npz_or_heal
 from lumifolia.plants.model import PlantModel
-from lumifolia.transfer.directions import fibonacci_sphere
+
+# the views and rays are transfer.seen's: coverage is matched over what a viewer sees
+from lumifolia.transfer.seen import MIN_ELEVATION, RAYS, VIEWS, view_directions, view_rays  # noqa: F401
 
 VERSION = 1
 
-VIEWS = 32
-RAYS = 72  # per side of each view's square
-MIN_ELEVATION = -0.26  # sin(−15°): plants are seen from above and a little below the horizon
 TOLERANCE = 0.005  # relative coverage difference at which the search stops
 MAX_STEPS = 6
 SCALE_RANGE = (0.6, 1.6)  # card scales tried at most (linear)
 MIN_CARDS = 8  # leaf parts with fewer cards (one welded mesh) are left as they are
-
-
-def view_directions(n: int = VIEWS) -> np.ndarray:
-    """n unit directions towards the viewer with y ≥ MIN_ELEVATION (Fibonacci, evenly picked)."""
-    d = fibonacci_sphere(int(4 * n)).astype(np.float64)
-    d = d[d[:, 1] >= MIN_ELEVATION]
-    return d[np.linspace(0, d.shape[0] - 1, n).round().astype(int)]
-
-
-def _rays(center: np.ndarray, radius: float, views: int, rays: int):
-    g = (np.arange(rays) + 0.5) / rays * 2.0 - 1.0
-    gu, gv = (x.reshape(-1, 1) for x in np.meshgrid(g, g))
-    origins, dirs = [], []
-    for w in view_directions(views):
-        up = np.array([0.0, 0.0, 1.0]) if abs(w[1]) > 0.99 else np.array([0.0, 1.0, 0.0])
-        r = np.cross(up, w)
-        r /= np.linalg.norm(r)
-        u = np.cross(w, r)
-        o = center + 2.0 * radius * w + radius * (gu * r + gv * u)
-        origins.append(o)
-        dirs.append(np.broadcast_to(-w, o.shape))
-    return np.concatenate(origins).astype(np.float32), np.concatenate(dirs).astype(np.float32)
 
 
 def covered_fraction(model: PlantModel, center, radius, views=VIEWS, rays=RAYS) -> float:
@@ -63,7 +40,7 @@ def covered_fraction(model: PlantModel, center, radius, views=VIEWS, rays=RAYS) 
     ``views`` directions, that meet an opaque texel of ``model``."""
     from lumifolia.transfer.raycast import caster_for_model
 
-    o, d = _rays(np.asarray(center, np.float64), float(radius), views, rays)
+    o, d = view_rays(np.asarray(center, np.float64), float(radius), views, rays)
     hits = caster_for_model(model).intersect(o, d)
     return float(np.count_nonzero(hits.prim >= 0)) / o.shape[0]
 
