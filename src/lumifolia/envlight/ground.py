@@ -71,6 +71,23 @@ def _lattice(m: int) -> tuple[np.ndarray, np.ndarray]:
     return b, w
 
 
+def lattice_points(tri, nrms, faces, area, m) -> tuple[list, list, list, list, list]:
+    """The lattice points of every face subdivided m > 1 times, one array per subdivision:
+    (positions, normals interpolated from the vertices', quadrature weights, face index,
+    barycentrics) lists."""
+    sp, sn, sw, sf, sb = [], [], [], [], []
+    for mm in np.unique(m[m > 1]):
+        fi = np.flatnonzero(m == mm)
+        b, w = _lattice(int(mm))
+        sp.append(np.einsum("pk,fkc->fpc", b, tri[fi]).reshape(-1, 3))
+        nn = np.einsum("pk,fkc->fpc", b, nrms[faces[fi]]).reshape(-1, 3)
+        sn.append(nn / np.maximum(np.linalg.norm(nn, axis=1, keepdims=True), 1e-12))
+        sw.append((area[fi, None] * w[None]).ravel())
+        sf.append(np.repeat(fi, len(b)))
+        sb.append(np.tile(b, (len(fi), 1)))
+    return sp, sn, sw, sf, sb
+
+
 def terrain_transfer_with(
     occ: OcclusionScene,
     scene: Scene,
@@ -112,16 +129,7 @@ def terrain_transfer_with(
     np.add.at(den, faces.ravel(), np.repeat(area / 3.0, 3))
     w_corner = area[:, None] / (3.0 * m[:, None] ** 2)  # (F, 1): a corner's own sub-triangle
     np.add.at(num, faces.ravel(), (np.repeat(w_corner.ravel(), 3)[:, None] * point[faces.ravel()]))
-    sp, sn, sw, sf, sb = [], [], [], [], []
-    for mm in np.unique(m[m > 1]):
-        fi = np.flatnonzero(m == mm)
-        b, w = _lattice(int(mm))
-        sp.append(np.einsum("pk,fkc->fpc", b, tri[fi]).reshape(-1, 3))
-        nn = np.einsum("pk,fkc->fpc", b, nrms[faces[fi]]).reshape(-1, 3)
-        sn.append(nn / np.maximum(np.linalg.norm(nn, axis=1, keepdims=True), 1e-12))
-        sw.append((area[fi, None] * w[None]).ravel())
-        sf.append(np.repeat(fi, len(b)))
-        sb.append(np.tile(b, (len(fi), 1)))
+    sp, sn, sw, sf, sb = lattice_points(tri, nrms, faces, area, m)
     tp = _point_transfer(occ, np.concatenate(sp), np.concatenate(sn), order, n_dirs, chunk, threads)
     sw_, sf_, sb_ = np.concatenate(sw), np.concatenate(sf), np.concatenate(sb)
     for k in range(3):

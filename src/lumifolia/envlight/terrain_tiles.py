@@ -29,8 +29,8 @@ from lumifolia.envlight.geometry import OcclusionScene
 from lumifolia.envlight.ground import (
     EXTRA_PER_VERTEX,
     MIN_EXTRA_POINTS,
-    _lattice,
     _point_transfer,
+    lattice_points,
 )
 from lumifolia.envlight.prepare import TERRAIN_VERSION
 from lumifolia.scene.types import Scene
@@ -98,16 +98,8 @@ def samples(scene: Scene, h: float, max_extra_points: int | None = None) -> Samp
     if extra(m) > max_extra_points:
         f = np.sqrt(max_extra_points / max(extra(m), 1))
         m = np.maximum(np.floor(m * f).astype(np.int64), 1)
-    sp, sn, sw, sf, sb = [pts], [nrms], [], [], []
-    for mm in np.unique(m[m > 1]):
-        fi = np.flatnonzero(m == mm)
-        b, w = _lattice(int(mm))
-        sp.append(np.einsum("pk,fkc->fpc", b, tri[fi]).reshape(-1, 3))
-        nn = np.einsum("pk,fkc->fpc", b, nrms[faces[fi]]).reshape(-1, 3)
-        sn.append(nn / np.maximum(np.linalg.norm(nn, axis=1, keepdims=True), 1e-12))
-        sw.append((area[fi, None] * w[None]).ravel())
-        sf.append(np.repeat(fi, len(b)))
-        sb.append(np.tile(b, (len(fi), 1)))
+    sp, sn, sw, sf, sb = lattice_points(tri, nrms, faces, area, m)
+    sp, sn = [pts] + sp, [nrms] + sn  # the vertices first, then the lattice
     cat = lambda xs, shape, dt: np.concatenate(xs) if xs else np.zeros(shape, dt)  # noqa: E731
     return Samples(
         np.concatenate(sp),
